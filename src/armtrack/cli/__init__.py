@@ -1,0 +1,1 @@
+"""The ``armtrack`` command line: one module per subcommand, each with ``register``."""

@@ -1,0 +1,47 @@
+"""Entry point of the ``armtrack`` console script."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from armtrack import __version__
+from armtrack.errors import UserError
+
+#: Subcommand modules under armtrack.cli; each defines ``register(subparsers)`` that adds a
+#: parser whose ``func`` default takes the parsed arguments and returns an exit status.
+COMMANDS = ("synth", "eval", "track", "demo", "bench", "calibrate")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="armtrack",
+        description="Track a human arm in 3D from one camera (units: metres, radians, pixels, seconds).",
+    )
+    parser.add_argument("--version", action="version", version=f"armtrack {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        module = importlib.import_module(f"armtrack.cli.cmd_{name}")
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except UserError as exc:
+        print(f"armtrack: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("armtrack: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The tracker: background model, measurements and filter composed over a frame source."""
