@@ -1,10 +1,92 @@
-"""`armtrack eval`: placeholder until built."""
+"""`armtrack eval`: score a track CSV against a sequence's ground truth."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from armtrack.errors import UserError
+from armtrack.eval.metrics import EvalOptions, align, score
+from armtrack.eval.report import format_table, to_json
+from armtrack.io.setup import load_setup
+from armtrack.io.track_csv import JOINT_COLUMNS, read_table
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("eval", help="(not yet built)")
-    p.set_defaults(func=lambda args: print("armtrack eval: not yet built") or 1)
+    p = sub.add_parser(
+        "eval",
+        help="score a track CSV against ground truth (3D error, line of sight, repeatability, losses)",
+        description=(
+            "Score TRACK_CSV against the truth.csv and setup.toml of SEQ_DIR (or --truth and --setup). "
+            "Errors in metres/percent, times in seconds."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("track", metavar="TRACK_CSV", type=Path, help="track CSV (FORMATS.md)")
+    p.add_argument(
+        "seq_dir",
+        metavar="SEQ_DIR",
+        type=Path,
+        nargs="?",
+        default=None,
+        help="sequence folder holding truth.csv and setup.toml",
+    )
+    p.add_argument(
+        "--truth", metavar="FILE", type=Path, default=None, help="truth CSV (instead of SEQ_DIR/truth.csv)"
+    )
+    p.add_argument(
+        "--setup", metavar="FILE", type=Path, default=None, help="setup TOML (instead of SEQ_DIR/setup.toml)"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.add_argument("--plots", metavar="DIR", type=Path, default=None, help="write PNG plots into DIR")
+    p.add_argument(
+        "--skip-seconds",
+        metavar="S",
+        type=float,
+        default=0.0,
+        help="settling period skipped after the start frame, seconds",
+    )
+    p.add_argument(
+        "--hold-settle",
+        metavar="S",
+        type=float,
+        default=0.3,
+        help="settling period dropped at the start of each hold at a mark, seconds",
+    )
+    p.add_argument(
+        "--loss-threshold",
+        metavar="M",
+        type=float,
+        default=0.10,
+        help="hand-tip error at and above which a frame counts as lost, metres",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    seq: Path | None = args.seq_dir
+    if seq is not None and not seq.is_dir():
+        raise UserError(f"{seq}: sequence folder not found")
+    truth_path = args.truth or (seq / "truth.csv" if seq is not None else None)
+    setup_path = args.setup or (seq / "setup.toml" if seq is not None else None)
+    if truth_path is None or setup_path is None:
+        raise UserError("eval: give SEQ_DIR, or both --truth FILE and --setup FILE")
+    options = EvalOptions(
+        skip_seconds=args.skip_seconds, hold_settle_s=args.hold_settle, loss_threshold_m=args.loss_threshold
+    )
+    setup = load_setup(setup_path)
+    truth = read_table(truth_path, required=("frame", *JOINT_COLUMNS))
+    track = read_table(args.track, required=("frame", *JOINT_COLUMNS))
+    aligned = align(truth, track, setup, options=options)
+    ev = score(aligned, setup, options=options)
+    if args.json:
+        print(to_json(ev))
+    else:
+        print(format_table(ev, track_path=args.track))
+    if args.plots is not None:
+        from armtrack.eval.plots import write_plots
+
+        written = write_plots(aligned, ev, setup, args.plots, options=options)
+        if not args.json:
+            print("plots: " + ", ".join(str(p) for p in written))
+    return 0

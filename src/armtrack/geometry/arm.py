@@ -145,14 +145,15 @@ def direction_from_chart(chart: SphereChart, ab: FloatArray) -> tuple[FloatArray
 def chart_from_direction(chart: SphereChart, direction: FloatArray) -> FloatArray:
     """Logarithmic map: a unit direction to (2,) chart coordinates (inverse of the above)."""
     d = _unit(direction)
-    cos_r = float(np.clip(d @ chart.centre, -1.0, 1.0))
+    cos_r = float(d @ chart.centre)
     tang = d - cos_r * chart.centre
-    s = np.linalg.norm(tang)
-    r = np.arccos(cos_r)
-    if s < 1e-12:
-        return np.zeros(2)
-    scale = r / s
-    return np.array([tang @ chart.e1, tang @ chart.e2]) * scale
+    s = float(np.linalg.norm(tang))
+    if s < 1e-15:
+        # at the centre, or at its antipode where every tangent direction is as good
+        return np.zeros(2) if cos_r > 0 else np.array([np.pi, 0.0])
+    # arctan2, not arccos: arccos loses half the digits near the centre (r ~ 1e-8 came back as 0)
+    r = float(np.arctan2(s, cos_r))
+    return np.array([tang @ chart.e1, tang @ chart.e2]) * (r / s)
 
 
 def recentre(chart: SphereChart, direction: FloatArray) -> SphereChart:
@@ -242,14 +243,20 @@ def joint_positions_with_jacobian(
 def pose_from_positions(shape: ArmShape, elbow_world: FloatArray, hand_world: FloatArray) -> ArmPose:
     """The pose whose elbow and hand tip point toward the given positions.
 
+    The upper arm points from the shoulder at ``elbow_world``; the forearm points from the
+    model's elbow (at ``upper_arm_length`` along that direction) at ``hand_world``, which puts
+    the model's hand tip as near the given one as the limb lengths allow.
+
     Raises
     ------
     ValueError
-        If the elbow coincides with the shoulder or the hand with the elbow.
+        If the elbow coincides with the shoulder or the hand with the model's elbow.
     """
     elbow = np.asarray(elbow_world, dtype=float)
     hand = np.asarray(hand_world, dtype=float)
-    return ArmPose(_unit(elbow - shape.shoulder_world), _unit(hand - elbow))
+    upper_dir = _unit(elbow - shape.shoulder_world)
+    model_elbow = shape.shoulder_world + shape.upper_arm_length * upper_dir
+    return ArmPose(upper_dir, _unit(hand - model_elbow))
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
@@ -211,7 +211,7 @@ class Camera:
 
 
 def world2cam_from_look_at(
-    position: FloatArray, target: FloatArray, up: FloatArray = (0.0, 0.0, 1.0)
+    position: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)
 ) -> FloatArray:
     """World-to-camera rotation for a camera at ``position`` looking at ``target``.
 
@@ -222,8 +222,8 @@ def world2cam_from_look_at(
     ValueError
         If the target equals the position or ``up`` is parallel to the viewing direction.
     """
-    position = np.asarray(position, dtype=float)
-    forward = np.asarray(target, dtype=float) - position
+    position_world = np.asarray(position, dtype=float)
+    forward = np.asarray(target, dtype=float) - position_world
     norm = np.linalg.norm(forward)
     if norm < 1e-12:
         raise ValueError("look_at must differ from the camera position")
@@ -243,6 +243,9 @@ def check_rotation(matrix: FloatArray, *, tol: float = 1e-3) -> str | None:
     mat = np.asarray(matrix, dtype=float)
     if mat.shape != (3, 3):
         return f"a 3x3 matrix, got shape {mat.shape}"
+    if not np.isfinite(mat).all():
+        # NaN compares false with every tolerance below, so it must be caught first
+        return "a matrix of finite numbers, got a NaN or infinite entry"
     err = np.abs(mat @ mat.T - np.eye(3)).max()
     if err > tol:
         return f"an orthonormal matrix (R @ R.T = I), got deviation {err:.3g}"

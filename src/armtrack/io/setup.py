@@ -62,22 +62,30 @@ class _Section:
         self.name = name
         self.table = table
 
-    def fail(self, key: str, expected: str, got: Any) -> SetupError:
-        shown = repr(got) if not isinstance(got, str) or len(got) < 60 else repr(got[:57] + "...")
-        return SetupError(f"{self.path}: [{self.name}] {key} must be {expected}, got {shown}")
+    def fail(self, key: str, expected: str, got: Any, *, found: str | None = None) -> SetupError:
+        """The error for ``key``; ``found`` (already worded) replaces the repr of ``got``."""
+        if found is None:
+            found = repr(got) if not isinstance(got, str) or len(got) < 60 else repr(got[:57] + "...")
+        # one line whatever the value holds (a multi-line string, a long nested list)
+        found = " ".join(found.split())
+        if len(found) > 120:
+            found = found[:117] + "..."
+        return SetupError(f"{self.path}: [{self.name}] {key} must be {expected}, got {found}")
 
     def has(self, key: str) -> bool:
         return key in self.table
 
-    def _get(self, key: str, default: Any) -> Any:
+    def _get(self, key: str, default: Any, expected: str) -> Any:
         if key in self.table:
             return self.table[key]
         if default is _REQUIRED:
-            raise SetupError(f"{self.path}: [{self.name}] {key} is missing")
+            raise SetupError(f"{self.path}: [{self.name}] {key} is missing (expected {expected})")
         return default
 
     def number(self, key: str, default: Any = None, *, positive: bool = False) -> float:
-        value = self._get(key, _REQUIRED if default is None else default)
+        value = self._get(
+            key, _REQUIRED if default is None else default, "a positive number" if positive else "a number"
+        )
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise self.fail(key, "a number", value)
         if positive and value <= 0:
@@ -85,7 +93,7 @@ class _Section:
         return float(value)
 
     def integer(self, key: str, default: Any = None, *, minimum: int | None = None) -> int:
-        value = self._get(key, _REQUIRED if default is None else default)
+        value = self._get(key, _REQUIRED if default is None else default, "a whole number")
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.fail(key, "a whole number", value)
         if minimum is not None and value < minimum:
@@ -93,7 +101,7 @@ class _Section:
         return int(value)
 
     def string(self, key: str, default: Any = None, *, choices: tuple[str, ...] = ()) -> str:
-        value = self._get(key, _REQUIRED if default is None else default)
+        value = self._get(key, _REQUIRED if default is None else default, "a string")
         if not isinstance(value, str):
             raise self.fail(key, "a string", value)
         if choices and value not in choices:
@@ -103,14 +111,14 @@ class _Section:
     def vector(
         self, key: str, sizes: tuple[int, ...], default: Any = None, *, positive: bool = False
     ) -> tuple[float, ...]:
-        value = self._get(key, _REQUIRED if default is None else default)
         what = " or ".join(str(s) for s in sizes)
+        value = self._get(key, _REQUIRED if default is None else default, f"a list of {what} numbers")
         if not isinstance(value, list) or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
         ):
             raise self.fail(key, f"a list of {what} numbers", value)
         if len(value) not in sizes:
-            raise self.fail(key, f"a list of {what} numbers", f"{len(value)} values")
+            raise self.fail(key, f"a list of {what} numbers", value, found=f"{len(value)} values")
         if not all(math.isfinite(v) for v in value):
             raise self.fail(key, "finite numbers", value)
         if positive and any(v <= 0 for v in value):
@@ -118,7 +126,7 @@ class _Section:
         return tuple(float(v) for v in value)
 
     def matrix3(self, key: str) -> np.ndarray:
-        value = self._get(key, _REQUIRED)
+        value = self._get(key, _REQUIRED, "a 3x3 list of numbers")
         ok = (
             isinstance(value, list)
             and len(value) == 3
@@ -162,10 +170,27 @@ def _read_intrinsics_yaml(path: Path, sec: _Section) -> dict[str, Any]:
         w = fs.getNode("image_width")
         h = fs.getNode("image_height")
         if k is None or k.shape != (3, 3):
-            raise SetupError(f"{path}: camera_matrix must be a 3x3 matrix, got {None if k is None else k.shape}")
-        out: dict[str, Any] = {"fx": float(k[0, 0]), "fy": float(k[1, 1]), "cx": float(k[0, 2]), "cy": float(k[1, 2])}
+            raise SetupError(
+                f"{path}: camera_matrix must be a 3x3 matrix, got {None if k is None else k.shape}"
+            )
+        out: dict[str, Any] = {
+            "fx": float(k[0, 0]),
+            "fy": float(k[1, 1]),
+            "cx": float(k[0, 2]),
+            "cy": float(k[1, 2]),
+        }
         if d is not None:
-            out["distortion"] = [float(v) for v in d.ravel()]
+            dist = [float(v) for v in d.ravel()]
+            # calibrateCamera may write 12 or 14 coefficients (thin prism, tilt); zeros beyond
+            # the eighth are the model armtrack has, anything else is not
+            while len(dist) > 8 and dist[-1] == 0.0:
+                dist.pop()
+            if len(dist) not in (4, 5, 8):
+                raise SetupError(
+                    f"{path}: distortion_coefficients must be 4, 5 or 8 values (or zeros after the "
+                    f"eighth), got {d.size} values"
+                )
+            out["distortion"] = dist
         if not w.empty():
             out["width"] = int(w.real())
         if not h.empty():
@@ -194,11 +219,18 @@ def _camera(path: Path | str, sec: _Section) -> Camera:
     position = np.array(sec.vector("position", (3,)))
     if sec.has("rotation"):
         if sec.has("look_at"):
-            raise SetupError(f"{path}: [camera] give rotation or look_at, not both")
+            raise SetupError(
+                f"{path}: [camera] look_at must be absent when rotation is given (give one, not both), "
+                "got both"
+            )
         rot = sec.matrix3("rotation")
         why = check_rotation(rot)
         if why is not None:
             raise SetupError(f"{path}: [camera] rotation must be {why}")
+        # Files give rotations to a few decimals (0.866 for cos 30 deg); the camera inverts
+        # world2cam by transposing, so use the nearest exact rotation (polar decomposition).
+        u, _, vt = np.linalg.svd(rot)
+        rot = u @ vt
     elif sec.has("look_at"):
         target = np.array(sec.vector("look_at", (3,)))
         up = np.array(sec.vector("up", (3,), default=[0.0, 0.0, 1.0]))
@@ -229,7 +261,11 @@ def _start(sec: _Section) -> StartPose:
     elbow = sec.vector("elbow", (3,)) if sec.has("elbow") else None
     hand = sec.vector("hand", (3,)) if sec.has("hand") else None
     if (elbow is None) != (hand is None):
-        raise SetupError(f"{sec.path}: [start] give both elbow and hand, or neither")
+        given, missing = ("elbow", "hand") if hand is None else ("hand", "elbow")
+        raise SetupError(
+            f"{sec.path}: [start] {missing} is missing (expected both elbow and hand, or neither; "
+            f"got only {given})"
+        )
     return StartPose(frame, elbow, hand)  # type: ignore[arg-type]
 
 
@@ -253,7 +289,7 @@ def load_setup(path: str | Path) -> Setup:
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SetupError(f"{path}: not valid TOML ({exc})") from None
+        raise SetupError(f"{path}: not valid TOML ({' '.join(str(exc).split())})") from None
     return setup_from_dict(data, path)
 
 
@@ -328,4 +364,6 @@ def paper_camera(
     position = target + distance_m * (math.cos(tilt) * horizontal + np.array([0.0, 0.0, math.sin(tilt)]))
     rot = world2cam_from_look_at(position, target)
     fx = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
-    return Camera(width, height, fx, fx, (width - 1) / 2.0, (height - 1) / 2.0, np.array(distortion), rot, position, fps)
+    return Camera(
+        width, height, fx, fx, (width - 1) / 2.0, (height - 1) / 2.0, np.array(distortion), rot, position, fps
+    )

@@ -117,7 +117,12 @@ def read_table(path: str | Path, *, required: Sequence[str] = ("frame", *JOINT_C
     return Table(numeric, text, path)
 
 
-def write_truth(path: str | Path, frames: Iterable[tuple[int, float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int | None]]) -> None:
+def write_truth(
+    path: str | Path,
+    frames: Iterable[
+        tuple[int, float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int | None]
+    ],
+) -> None:
     """Write a truth CSV from (frame, time_s, elbow, wrist, hand, mark) tuples (mark may be None)."""
     rows = list(frames)
     with_mark = any(r[5] is not None for r in rows)

@@ -1,0 +1,271 @@
+"""The paper's measurements: the blurred mask sampled across the predicted contour.
+
+At points on both silhouette edges of each limb and at the hand tip, a few samples are taken
+across the contour (the paper uses 4). The value the model expects at each sample is that of its
+own blurred silhouette, a Gaussian-blurred band of the limb's image width; the innovation is the
+difference from the blurred foreground mask. The measurement is implicit,
+``h(y, theta) = y(p(theta)) - e = 0``, with sample points ``p`` that move with the state, so its
+Jacobian with respect to the state is the *measured* image gradient at the sample times the
+motion of the sample point. Where the body lies behind the arm the mask is flat, the gradient is
+zero and the sample carries no weight, as the paper observes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.special import ndtr
+
+from armtrack.geometry.arm import ArmChart, ArmShape, JointPositions, joint_positions_with_jacobian
+from armtrack.geometry.camera import Camera
+from armtrack.geometry.outline import (
+    cone_outline,
+    cone_silhouette,
+    contact_point_jacobian,
+    ruling_points,
+    silhouette_jacobian,
+)
+from armtrack.vision.sampling import BlurLevel, sample
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+N_ANGLES = 4
+
+
+@dataclass(frozen=True)
+class MeasurementOptions:
+    """Where and how densely to measure.
+
+    Attributes
+    ----------
+    points_per_edge : int
+        Contour points on each silhouette edge of each limb (4 edges in all).
+    offsets : tuple of float
+        Sample positions across the contour, in units of the level's blur sigma
+        (positive = outward).
+    upper_span, fore_span : (float, float)
+        Axial fractions of each limb that are measured; the ends meet the torso and the other
+        limb, where the model's contour is not the image's.
+    value_sigma : float
+        Standard deviation of one blurred-mask sample (mask noise plus model error).
+    """
+
+    points_per_edge: int = 6
+    offsets: tuple[float, ...] = (-1.5, -0.5, 0.5, 1.5)
+    upper_span: tuple[float, float] = (0.3, 0.9)
+    fore_span: tuple[float, float] = (0.12, 0.9)
+    value_sigma: float = 0.15
+
+    @property
+    def count(self) -> int:
+        """Number of measurement values per level."""
+        return (4 * self.points_per_edge + 1) * len(self.offsets)
+
+
+@dataclass(frozen=True, eq=False)
+class ContourGeometry:
+    """The model's predicted contour at one state; independent of the image.
+
+    Attributes
+    ----------
+    uv_px : (N, 2) array
+        Contour points: the 4 limb edges (``points_per_edge`` each), then the hand tip.
+    normal_px : (N, 2) array
+        Outward unit normals in the image.
+    width_px : (N,) array
+        Image width of the limb at each point (inf at the hand tip).
+    d_uv_d_angles : (N, 2, 4) array
+        Motion of each contour point with the four chart angles.
+    valid : (N,) bool array
+    joints : JointPositions
+    d_joints_d_angles : (3, 3, 4) array
+    """
+
+    uv_px: FloatArray
+    normal_px: FloatArray
+    width_px: FloatArray
+    d_uv_d_angles: FloatArray
+    valid: BoolArray
+    joints: JointPositions
+    d_joints_d_angles: FloatArray
+
+
+def _segment_contour(
+    camera: Camera,
+    start: FloatArray,
+    end: FloatArray,
+    radii: tuple[float, float],
+    d_start: FloatArray,
+    d_end: FloatArray,
+    t: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, BoolArray]:
+    """Contour points of one limb's two edges: uv (2K, 2), normals, widths, d_uv (2K, 2, 4), valid."""
+    k = len(t)
+    r0, r1 = radii
+    sil = cone_silhouette(camera.position, start, end, r0, r1)
+    if not sil.ok:
+        nan2 = np.full((2 * k, 2), np.nan)
+        return nan2, nan2, np.full(2 * k, np.nan), np.zeros((2 * k, 2, N_ANGLES)), np.zeros(2 * k, bool)
+    pts = ruling_points(start, end, r0, r1, sil.w, t).reshape(-1, 3)  # (2K, 3)
+    axis = end - start
+    length = float(np.linalg.norm(axis))
+    radius = r0 + t * (r1 - r0)
+    d_w = silhouette_jacobian(camera.position, start, end, r0, r1, sil, d_start, d_end)
+    d_pts = np.concatenate([contact_point_jacobian(t, radius, d_w[side], d_start, d_end) for side in (0, 1)])
+    w = np.repeat(sil.w, k, axis=0)
+    centres = start + t[:, None] * axis
+    all_pts = np.concatenate([pts, centres])
+    uv_all, d_uv_d_world, front = camera.project_with_jacobian(all_pts)
+    uv = uv_all[: 2 * k]
+    uv_axis = np.tile(uv_all[2 * k :], (2, 1))
+    jac_pts = d_uv_d_world[: 2 * k]
+    tangent_world = axis[None, :] + (r1 - r0) * w  # d X / d t along each ruling
+    tangent = np.einsum("nij,nj->ni", jac_pts, tangent_world)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    outward = np.sign(np.einsum("ni,ni->n", normal, uv - uv_axis))
+    normal *= np.where(outward == 0, 1.0, outward)[:, None]
+    width = np.tile(np.abs(np.einsum("ni,ni->n", uv[:k] - uv[k:], normal[:k])), 2)
+    d_uv = np.einsum("nij,njp->nip", jac_pts, d_pts)
+    valid = front[: 2 * k] & np.tile(front[2 * k :], 2) & np.isfinite(uv).all(axis=1)
+    return uv, normal, width, d_uv, valid
+
+
+def contour_geometry(
+    camera: Camera, shape: ArmShape, chart: ArmChart, angles: FloatArray, options: MeasurementOptions
+) -> ContourGeometry:
+    """Predicted contour points, normals and their motion for chart ``angles`` (4,)."""
+    joints, d_joints = joint_positions_with_jacobian(shape, chart, angles)
+    n = options.points_per_edge
+    zero = np.zeros((3, N_ANGLES))
+    r_upper = (shape.upper_arm_diameter[0] / 2.0, shape.upper_arm_diameter[1] / 2.0)
+    r_fore = (shape.forearm_diameter[0] / 2.0, shape.forearm_diameter[1] / 2.0)
+    up = _segment_contour(
+        camera, joints.shoulder, joints.elbow, r_upper, zero, d_joints[0], np.linspace(*options.upper_span, n)
+    )
+    fo = _segment_contour(
+        camera,
+        joints.elbow,
+        joints.wrist,
+        r_fore,
+        d_joints[0],
+        d_joints[1],
+        np.linspace(*options.fore_span, n),
+    )
+    # hand tip: on the forearm axis, measured along the axis outward
+    uv_tip, d_tip_world, front_tip = camera.project_with_jacobian(np.stack([joints.hand, joints.wrist]))
+    axis_img = uv_tip[0] - uv_tip[1]
+    axis_norm = float(np.linalg.norm(axis_img))
+    tip_valid = bool(front_tip.all()) and axis_norm > 2.0
+    tip_normal = axis_img / axis_norm if tip_valid else np.array([1.0, 0.0])
+    d_tip = (d_tip_world[0] @ d_joints[2])[None]
+    uv = np.concatenate([up[0], fo[0], uv_tip[:1]])
+    normal = np.concatenate([up[1], fo[1], tip_normal[None]])
+    width = np.concatenate([up[2], fo[2], [np.inf]])
+    d_uv = np.concatenate([up[3], fo[3], d_tip])
+    valid = np.concatenate([up[4], fo[4], [tip_valid]])
+    return ContourGeometry(uv, normal, width, d_uv, valid, joints, d_joints)
+
+
+def outline_polylines(camera: Camera, shape: ArmShape, joints: JointPositions) -> list[FloatArray]:
+    """Closed outlines of both limbs and the hand-tip segment, for drawing."""
+    out = []
+    for start, end, diam in (
+        (joints.shoulder, joints.elbow, shape.upper_arm_diameter),
+        (joints.elbow, joints.wrist, shape.forearm_diameter),
+    ):
+        outline = cone_outline(camera, start, end, diam[0] / 2.0, diam[1] / 2.0, edge_points=8, cap_points=8)
+        if outline.ok:
+            out.append(outline.polygon())
+    uv, front = camera.project(np.stack([joints.wrist, joints.hand]))
+    if front.all():
+        out.append(uv)
+    return out
+
+
+def expected_profile(
+    offsets_px: FloatArray, width_px: FloatArray, sigma_px: float, bias_px: float = 0.0
+) -> tuple[FloatArray, FloatArray]:
+    """Blurred silhouette of a band at signed distances from its edge, and its bias derivative.
+
+    The band occupies offsets in ``[-width - bias, bias]`` (0 is the model's edge, positive is
+    outward): ``bias_px`` widens it on both sides.
+
+    Returns
+    -------
+    expected : (M,) array
+    d_expected_d_bias : (M,) array
+    """
+    near = (bias_px - offsets_px) / sigma_px
+    finite = np.isfinite(width_px)
+    far = np.where(finite, (offsets_px + width_px + bias_px) / sigma_px, np.inf)
+    expected = ndtr(near) - np.where(finite, ndtr(-far), 0.0)
+    d_bias = (_pdf(near) + np.where(finite, _pdf(far), 0.0)) / sigma_px
+    return expected, d_bias
+
+
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+def _pdf(x: FloatArray) -> FloatArray:
+    result: FloatArray = _INV_SQRT_2PI * np.exp(-0.5 * np.minimum(x * x, 1e4))
+    return result
+
+
+@dataclass(frozen=True, eq=False)
+class Measurements:
+    """Samples of one level for one linearisation point.
+
+    Attributes
+    ----------
+    uv_px : (M, 2) array
+        Sample points.
+    residual : (M,) array
+        Expected minus measured value (the innovation at the linearisation point).
+    jacobian : (M, 4) array
+        d(measured value at the moving sample point) / d(chart angles).
+    d_expected_d_bias : (M,) array
+        How the expected value changes with the edge bias, per pixel.
+    expected, measured : (M,) arrays
+    informative : (M,) bool array
+        Where the measured gradient is large enough to say where an edge is.
+    valid : (M,) bool array
+    contour_index : (M,) int array
+        Which contour point each sample belongs to.
+    """
+
+    uv_px: FloatArray
+    residual: FloatArray
+    jacobian: FloatArray
+    d_expected_d_bias: FloatArray
+    expected: FloatArray
+    measured: FloatArray
+    informative: BoolArray
+    valid: BoolArray
+    contour_index: NDArray[np.intp]
+
+
+def measure(
+    geometry: ContourGeometry, level: BlurLevel, options: MeasurementOptions, *, bias_px: float = 0.0
+) -> Measurements:
+    """Sample ``level`` across the contour ``geometry`` whose edges the mask widens by ``bias_px``."""
+    offsets = np.asarray(options.offsets, dtype=float) * level.sigma_px  # (S,)
+    n = len(geometry.uv_px)
+    s_count = len(offsets)
+    pts = geometry.uv_px[:, None, :] + offsets[None, :, None] * geometry.normal_px[:, None, :]
+    pts = pts.reshape(-1, 2)
+    value, grad, inside = sample(level, pts)
+    idx = np.repeat(np.arange(n), s_count)
+    expected, d_bias = expected_profile(np.tile(offsets, n), geometry.width_px[idx], level.sigma_px, bias_px)
+    jac = np.einsum("mi,mip->mp", grad, geometry.d_uv_d_angles[idx])
+    valid = inside & geometry.valid[idx]
+    # an edge seen by the level has a gradient of about phi'(0)/sigma = 0.4/sigma per pixel
+    informative = valid & (np.linalg.norm(grad, axis=1) * level.sigma_px > 0.04)
+    residual = np.where(valid, expected - value, 0.0)
+    jac[~valid] = 0.0
+    d_bias = np.where(valid, d_bias, 0.0)
+    return Measurements(pts, residual, jac, d_bias, expected, value, informative, valid, idx)

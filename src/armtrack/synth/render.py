@@ -1,0 +1,264 @@
+"""A numpy ray caster for the synthetic world.
+
+Each pixel casts one ray through the camera's lens model (``Camera.rays_world``, so the
+images carry the setup's distortion). The room and the still parts of the person are cast
+once per sequence; per frame only the pixels near the tracked arm's projection are cast,
+plus shadow rays from the room and body toward the light where the arm may shadow them.
+Shading is Lambert plus ambient with a point light and cast shadows; then a slight optical
+blur, per-frame gain flicker and sensor noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from armtrack.geometry.arm import ArmShape
+from armtrack.geometry.camera import Camera
+from armtrack.synth.primitives import Primitive, any_hit, nearest_hit
+from armtrack.synth.scene import ALBEDO_BGR, Lighting, Room, arm_primitives, room_hit, static_body
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """Image effects. Noise in grey levels (std), flicker as the std of a relative gain."""
+
+    shadows: bool = True
+    noise: float = 2.0
+    flicker: float = 0.01
+    optical_blur_px: float = 0.6
+    shadow_softness_px: float = 1.2
+    jpeg_quality: int | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class ArmPose3d:
+    """What the renderer needs of the tracked arm at one instant: joint centres and hand direction (3,)."""
+
+    elbow: FloatArray
+    wrist: FloatArray
+    hand_dir: FloatArray
+
+
+class Renderer:
+    """Renders frames of one sequence; the static parts are cast in the constructor.
+
+    Parameters
+    ----------
+    camera : Camera
+    shape : ArmShape
+    options : RenderOptions
+    lighting : Lighting
+    room : Room
+    """
+
+    def __init__(
+        self,
+        camera: Camera,
+        shape: ArmShape,
+        options: RenderOptions = RenderOptions(),
+        lighting: Lighting = Lighting(),
+        room: Room = Room(),
+    ):
+        self.camera = camera
+        self.shape = shape
+        self.options = options
+        self.light = shape.shoulder_world + np.asarray(lighting.light_rel, dtype=float)
+        self.lighting = lighting
+        h, w = camera.height, camera.width
+        cols, rows = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+        # one ray per pixel through the lens model: computed once per sequence
+        self.rays = camera.rays_world(np.stack([cols.ravel(), rows.ravel()], axis=1)).reshape(h, w, 3)
+        self.origin = camera.position.copy()
+        self.body = static_body(shape)
+        self._cast_static(room)
+        self._ref_dist = float(np.linalg.norm(self.light - shape.shoulder_world))
+
+    # ------------------------------------------------------------------ static layers
+    def _shade(
+        self, pts: FloatArray, normals: FloatArray, albedo: FloatArray, visible: NDArray[np.bool_] | None
+    ) -> tuple[FloatArray, FloatArray]:
+        """Ambient and diffuse radiance (M, 3) in grey levels; diffuse already includes ``visible``."""
+        to_light = self.light - pts
+        dist = np.linalg.norm(to_light, axis=1)
+        ndotl = np.maximum(np.einsum("ij,ij->i", normals, to_light) / dist, 0.0)
+        ref = float(np.linalg.norm(self.light - self.shape.shoulder_world))
+        falloff = np.minimum((ref / dist) ** 2, 1.6)
+        diffuse = self.lighting.diffuse * ndotl * falloff
+        if visible is not None:
+            diffuse = diffuse * visible
+        amb = 255.0 * albedo * self.lighting.ambient
+        dif = 255.0 * albedo * diffuse[:, None]
+        return amb, dif
+
+    def _cast_static(self, room: Room) -> None:
+        h, w = self.camera.height, self.camera.width
+        rays = self.rays.reshape(-1, 3)
+        t_room, n_room, alb_room = room_hit(room, self.origin, rays, self.shape.shoulder_world)
+        p_room = self.origin + rays * t_room[:, None]
+        amb, dif = self._shade(p_room, n_room, alb_room, None)
+        self.empty = (amb + dif).reshape(h, w, 3).astype(np.float32)
+
+        t_body, n_body, mat = nearest_hit(self.body, self.origin, rays)
+        on_body = t_body < t_room
+        t = np.where(on_body, t_body, t_room)
+        pts = self.origin + rays * t[:, None]
+        normals = np.where(on_body[:, None], n_body, n_room)
+        albedo = np.where(on_body[:, None], ALBEDO_BGR[np.maximum(mat, 0)], alb_room)
+        to_light = self.light - pts
+        dist = np.linalg.norm(to_light, axis=1)
+        dirs = to_light / dist[:, None]
+        if self.options.shadows:
+            lit = ~any_hit(self.body, pts, dirs, dist)
+        else:
+            lit = np.ones(len(pts), dtype=bool)
+        amb, dif = self._shade(pts, normals, albedo, lit)
+        self.person = (amb + dif).reshape(h, w, 3).astype(np.float32)
+        self.t_static = t.reshape(h, w)
+        self.pts_static = pts.reshape(h, w, 3)
+        # what the arm's shadow takes away at each static point (zero where already in shadow)
+        self.diffuse_static = dif.reshape(h, w, 3).astype(np.float32)
+        self.light_dirs = (-dirs).reshape(h, w, 3).astype(np.float32)  # from the light to the point
+        self.light_dist = dist.reshape(h, w)
+
+    # ------------------------------------------------------------------ the arm
+    def _arm_prims(self, pose: ArmPose3d) -> list[Primitive]:
+        return arm_primitives(self.shape, self.shape.shoulder_world, pose.elbow, pose.wrist, pose.hand_dir)
+
+    def _bbox(self, prims: list[Primitive]) -> tuple[int, int, int, int]:
+        """Pixel box (x0, y0, x1, y1), exclusive ends, holding the projection of ``prims``."""
+        cam = self.camera
+        centres = np.array([p.bound()[0] for p in prims])
+        radii = np.array([p.bound()[1] for p in prims])
+        depth = cam.world_to_camera(centres)[:, 2]
+        if np.any(depth < radii + 0.05):
+            return 0, 0, cam.width, cam.height
+        uv, _ = cam.project(centres)
+        # barrel distortion shrinks sizes toward the edges, so the pinhole size is an upper bound
+        r_px = 1.15 * cam.fx * radii / (depth - radii) + 3.0
+        x0 = int(np.clip(np.floor(np.min(uv[:, 0] - r_px)), 0, cam.width))
+        x1 = int(np.clip(np.ceil(np.max(uv[:, 0] + r_px)) + 1, 0, cam.width))
+        y0 = int(np.clip(np.floor(np.min(uv[:, 1] - r_px)), 0, cam.height))
+        y1 = int(np.clip(np.ceil(np.max(uv[:, 1] + r_px)) + 1, 0, cam.height))
+        return x0, y0, x1, y1
+
+    def _occluders(self, prims: list[Primitive], centre: FloatArray, radius: float) -> list[Primitive]:
+        """The primitives that may lie between a sphere (centre, radius) and the light."""
+        seg = self.light - centre
+        seg_len2 = float(seg @ seg)
+        out = []
+        for p in prims:
+            c, r = p.bound()
+            s = float(np.clip((c - centre) @ seg / seg_len2, 0.0, 1.0))
+            if np.linalg.norm(centre + s * seg - c) < r + radius:
+                out.append(p)
+        return out
+
+    def _arm_layer(self, pose: ArmPose3d, frame: FloatArray) -> None:
+        """Draw the arm and its shadow into ``frame`` (H, W, 3) float32 in place."""
+        prims = self._arm_prims(pose)
+        # the arm's shadow on the room and the body
+        if self.options.shadows:
+            self._arm_shadow(prims, frame)
+        x0, y0, x1, y1 = self._bbox(prims)
+        if x1 <= x0 or y1 <= y0:
+            return
+        rays = self.rays[y0:y1, x0:x1].reshape(-1, 3)
+        t, n, mat = nearest_hit(prims, self.origin, rays)
+        front = t < self.t_static[y0:y1, x0:x1].ravel()
+        if not np.any(front):
+            return
+        t, n, mat, rays = t[front], n[front], mat[front], rays[front]
+        pts = self.origin + rays * t[:, None]
+        albedo = ALBEDO_BGR[mat]
+        visible = None
+        if self.options.shadows:
+            to_light = self.light - pts
+            dist = np.linalg.norm(to_light, axis=1)
+            centre, radius = self._arm_bound(prims)
+            occ = self._occluders(self.body, centre, radius) + prims
+            visible = ~any_hit(occ, pts, to_light / dist[:, None], dist)
+        amb, dif = self._shade(pts, n, albedo, visible)
+        patch = frame[y0:y1, x0:x1].reshape(-1, 3)
+        patch[front] = (amb + dif).astype(np.float32)
+        frame[y0:y1, x0:x1] = patch.reshape(y1 - y0, x1 - x0, 3)
+
+    @staticmethod
+    def _arm_bound(prims: list[Primitive]) -> tuple[FloatArray, float]:
+        centres = np.array([p.bound()[0] for p in prims])
+        radii = np.array([p.bound()[1] for p in prims])
+        lo = (centres - radii[:, None]).min(axis=0)
+        hi = (centres + radii[:, None]).max(axis=0)
+        centre = 0.5 * (lo + hi)
+        return centre, float(np.max(np.linalg.norm(centres - centre, axis=1) + radii))
+
+    def _arm_shadow(self, prims: list[Primitive], frame: FloatArray) -> None:
+        centre, radius = self._arm_bound(prims)
+        to_c = centre - self.light
+        dist_c = float(np.linalg.norm(to_c))
+        if dist_c <= radius:
+            return
+        cos_cone = np.sqrt(1.0 - (radius / dist_c) ** 2)
+        cand = (self.light_dirs @ (to_c / dist_c).astype(np.float32)) > cos_cone
+        cand &= self.light_dist > dist_c - radius
+        rows, cols = np.nonzero(cand)
+        if len(rows) == 0:
+            return
+        pts = self.pts_static[rows, cols]
+        dirs = -self.light_dirs[rows, cols].astype(float)
+        shadow = any_hit(prims, pts, dirs, self.light_dist[rows, cols])
+        if not np.any(shadow):
+            return
+        r0, r1 = rows.min(), rows.max() + 1
+        c0, c1 = cols.min(), cols.max() + 1
+        mask = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
+        mask[rows[shadow] - r0, cols[shadow] - c0] = 1.0
+        # a real light has some size: soften the hard point-light edge
+        soft = self.options.shadow_softness_px
+        pad = int(np.ceil(3 * soft)) if soft > 0 else 0
+        r0p, r1p = max(r0 - pad, 0), min(r1 + pad, frame.shape[0])
+        c0p, c1p = max(c0 - pad, 0), min(c1 + pad, frame.shape[1])
+        big = np.zeros((r1p - r0p, c1p - c0p), dtype=np.float32)
+        big[r0 - r0p : r1 - r0p, c0 - c0p : c1 - c0p] = mask
+        if soft > 0:
+            big = cv2.GaussianBlur(big, (0, 0), soft)
+        frame[r0p:r1p, c0p:c1p] -= self.diffuse_static[r0p:r1p, c0p:c1p] * big[:, :, None]
+
+    # ------------------------------------------------------------------ frames
+    def radiance(self, poses: list[ArmPose3d] | None) -> FloatArray:
+        """Noise-free radiance (H, W, 3) float32, BGR grey levels; ``None`` for the empty room.
+
+        Several poses are averaged (motion blur over the exposure).
+        """
+        if poses is None:
+            return self.empty.copy()
+        acc: FloatArray | None = None
+        for pose in poses:
+            frame = self.person.copy()
+            self._arm_layer(pose, frame)
+            acc = frame if acc is None else acc + frame
+        assert acc is not None
+        result: FloatArray = acc / np.float32(len(poses))
+        return result
+
+    def finish(self, radiance: FloatArray, rng: np.random.Generator) -> NDArray[np.uint8]:
+        """Camera effects on a radiance image: optical blur, gain flicker, noise, 8 bits, JPEG."""
+        opt = self.options
+        img = radiance
+        if opt.optical_blur_px > 0:
+            img = cv2.GaussianBlur(img, (0, 0), opt.optical_blur_px)
+        gain = 1.0 + opt.flicker * float(rng.standard_normal()) if opt.flicker > 0 else 1.0
+        img = img * np.float32(gain)
+        if opt.noise > 0:
+            img = img + rng.standard_normal(img.shape, dtype=np.float32) * np.float32(opt.noise)
+        out = np.clip(img + 0.5, 0, 255).astype(np.uint8)
+        if opt.jpeg_quality is not None:
+            ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(opt.jpeg_quality)])
+            if ok:
+                out = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+        return out

@@ -1,0 +1,197 @@
+"""Per-pixel background model of luminance and chrominance (after Russell, Starner and Pentland).
+
+The model learns the mean and standard deviation of Y, Cr and Cb at every pixel from frames of
+the empty scene. A pixel of a new frame is foreground where any channel departs from its mean by
+more than its threshold times its standard deviation (``T_l`` for Y, ``T_c`` for Cr and Cb).
+The test is precomputed into per-pixel integer bounds, so classifying a frame is one colour
+conversion and one ``cv2.inRange``.
+
+Two additions for real cameras, both optional: a global gain estimate (auto exposure and
+flicker scale every pixel's luminance alike), and shadow suppression (a shadow darkens a pixel
+but keeps its chromaticity, so a darker pixel whose chroma offsets shrink by the same factor
+is background).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+U8Array = NDArray[np.uint8]
+F32Array = NDArray[np.float32]
+
+
+@dataclass(frozen=True)
+class BackgroundOptions:
+    """Thresholds in standard deviations and noise floors in grey levels."""
+
+    t_luma: float = 4.0
+    t_chroma: float = 4.0
+    #: Standard deviations below this (grey levels) are raised to it: a perfectly still pixel
+    #: in the learning frames must not turn every later flicker into foreground.
+    min_sigma_luma: float = 2.5
+    min_sigma_chroma: float = 1.5
+    #: Estimate and undo a global luminance gain per frame.
+    gain_compensation: bool = True
+    #: Treat darker pixels of unchanged chromaticity as background (shadows).
+    shadow_suppression: bool = True
+    #: Luminance ratios (frame / background) that a shadow can have.
+    shadow_ratio: tuple[float, float] = (0.35, 0.97)
+    #: Allowed chroma departure of a shadow pixel, grey levels after scaling by the ratio.
+    shadow_chroma_tol: float = 6.0
+
+
+@dataclass(frozen=True, eq=False)
+class BackgroundModel:
+    """Learned statistics of the empty scene.
+
+    Attributes
+    ----------
+    mean : (H, W, 3) float32 array
+        Mean of Y, Cr, Cb.
+    sigma : (H, W, 3) float32 array
+        Standard deviation (after the noise floors).
+    frames : int
+        How many frames it was learned from.
+    """
+
+    mean: F32Array
+    sigma: F32Array
+    frames: int
+    options: BackgroundOptions
+    _lo: U8Array
+    _hi: U8Array
+    _grid: NDArray[np.intp]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return int(self.mean.shape[0]), int(self.mean.shape[1])
+
+
+class BackgroundLearner:
+    """Accumulates frames of the empty scene (Welford's running mean and variance)."""
+
+    def __init__(self) -> None:
+        self._n = 0
+        self._mean: NDArray[np.float64] | None = None
+        self._m2: NDArray[np.float64] | None = None
+
+    @property
+    def count(self) -> int:
+        return self._n
+
+    def add(self, frame_bgr: U8Array) -> None:
+        ycc = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2YCrCb).astype(np.float64)
+        if self._mean is None or self._m2 is None:
+            self._mean = np.zeros_like(ycc)
+            self._m2 = np.zeros_like(ycc)
+        elif ycc.shape != self._mean.shape:
+            raise ValueError(f"frame of shape {ycc.shape} after frames of shape {self._mean.shape}")
+        self._n += 1
+        delta = ycc - self._mean
+        self._mean += delta / self._n
+        self._m2 += delta * (ycc - self._mean)
+
+    def model(self, options: BackgroundOptions | None = None) -> BackgroundModel:
+        """The learned model; raises ValueError when no frame was added."""
+        if self._mean is None or self._m2 is None or self._n == 0:
+            raise ValueError("no background frames were given")
+        return build_model(
+            self._mean, self._m2 / max(self._n - 1, 1), self._n, options or BackgroundOptions()
+        )
+
+
+def build_model(
+    mean: NDArray[np.float64], var: NDArray[np.float64], frames: int, options: BackgroundOptions
+) -> BackgroundModel:
+    """A model from per-pixel mean and variance of Y, Cr, Cb ((H, W, 3) arrays)."""
+    floors = np.array([options.min_sigma_luma, options.min_sigma_chroma, options.min_sigma_chroma])
+    sigma = np.maximum(np.sqrt(np.maximum(var, 0.0)), floors)
+    thresholds = np.array([options.t_luma, options.t_chroma, options.t_chroma])
+    # |v - mean| <= T sigma  <=>  ceil(mean - T sigma) <= v <= floor(mean + T sigma) for integer v
+    lo = np.clip(np.ceil(mean - thresholds * sigma), 0, 255).astype(np.uint8)
+    hi = np.clip(np.floor(mean + thresholds * sigma), 0, 255).astype(np.uint8)
+    h, w = mean.shape[:2]
+    gy, gx = np.mgrid[4 : h - 4 : 16, 4 : w - 4 : 16]
+    grid = np.stack([gy.ravel(), gx.ravel()], axis=1)
+    return BackgroundModel(mean.astype(np.float32), sigma.astype(np.float32), frames, options, lo, hi, grid)
+
+
+def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
+    """Global luminance gain of a frame relative to the background (robust median over a grid)."""
+    rows, cols = model._grid[:, 0], model._grid[:, 1]
+    samples = np.ascontiguousarray(frame_bgr[rows, cols].reshape(-1, 1, 3))
+    y_now = cv2.cvtColor(samples, cv2.COLOR_BGR2YCrCb)[:, 0, 0].astype(np.float32)
+    y_bg = model.mean[rows, cols, 0]
+    usable = y_bg > 20.0
+    if usable.sum() < 10:
+        return 1.0
+    ratio = y_now[usable] / y_bg[usable]
+    # the person covers part of the grid: the median of the ratios near 1 is the scene's gain
+    near = ratio[np.abs(ratio - np.median(ratio)) < 0.15]
+    return float(np.median(near)) if near.size else 1.0
+
+
+def foreground_mask(
+    model: BackgroundModel,
+    frame_bgr: U8Array,
+    *,
+    roi: tuple[int, int, int, int] | None = None,
+) -> tuple[U8Array, float]:
+    """Classify a frame into foreground (1) and background (0).
+
+    Parameters
+    ----------
+    model : BackgroundModel
+    frame_bgr : (H, W, 3) uint8 array
+    roi : (x0, y0, x1, y1) or None
+        Only this pixel rectangle is classified (the rest of the returned mask is 0).
+
+    Returns
+    -------
+    mask : (H, W) or ROI-sized uint8 array of 0 and 1
+        The whole frame, or only the ROI's rectangle when one is given.
+    gain : float
+        The luminance gain that was undone (1.0 without compensation).
+    """
+    if frame_bgr.shape[:2] != model.shape:
+        raise ValueError(
+            f"frame of size {frame_bgr.shape[1]}x{frame_bgr.shape[0]}, background model of "
+            f"{model.shape[1]}x{model.shape[0]}"
+        )
+    x0, y0, x1, y1 = roi if roi is not None else (0, 0, model.shape[1], model.shape[0])
+    ycc = cv2.cvtColor(frame_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2YCrCb)
+    opts = model.options
+    gain = 1.0
+    if opts.gain_compensation:
+        gain = estimate_gain(model, frame_bgr)
+        if abs(gain - 1.0) > 0.004:
+            ycc = ycc.copy()
+            ycc[..., 0] = cv2.convertScaleAbs(ycc[..., 0], alpha=1.0 / gain)
+    inside = cv2.inRange(ycc, model._lo[y0:y1, x0:x1], model._hi[y0:y1, x0:x1])
+    mask = (inside == 0).astype(np.uint8)
+    if opts.shadow_suppression and mask.any():
+        mask[_shadow(model, ycc, (x0, y0, x1, y1), mask) == 1] = 0
+    return mask, gain
+
+
+def _shadow(model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int], mask: U8Array) -> U8Array:
+    """1 where a foreground pixel is explained as a shadow of the background."""
+    x0, y0, x1, y1 = roi
+    opts = model.options
+    rows, cols = np.nonzero(mask)
+    mean = model.mean[y0:y1, x0:x1][rows, cols]
+    pix = ycc[rows, cols].astype(np.float32)
+    ratio = pix[:, 0] / np.maximum(mean[:, 0], 1.0)
+    lo, hi = opts.shadow_ratio
+    # chroma offsets from neutral (128) scale with the light in a shadow
+    chroma_pred = 128.0 + (mean[:, 1:] - 128.0) * ratio[:, None]
+    chroma_err = np.abs(pix[:, 1:] - chroma_pred).max(axis=1)
+    sig = model.sigma[y0:y1, x0:x1][rows, cols, 1:].max(axis=1)
+    is_shadow = (ratio >= lo) & (ratio <= hi) & (chroma_err <= opts.shadow_chroma_tol + opts.t_chroma * sig)
+    out = np.zeros_like(mask)
+    out[rows[is_shadow], cols[is_shadow]] = 1
+    return out

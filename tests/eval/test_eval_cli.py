@@ -1,0 +1,116 @@
+"""`armtrack eval` end to end: table, JSON, plots and user errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from eval_seq import Seq
+
+from armtrack.cli.main import main
+
+KEYS = {
+    "n_frames", "fps", "duration_s", "hand_rms_m", "hand_median_m", "hand_max_m", "elbow_rms_m",
+    "elbow_median_m", "elbow_max_m", "los_max_pct", "los_p95_pct", "los_mean_pct", "camera_to_shoulder_m",
+    "loss_threshold_m", "tracked_share", "status_tracking_share", "status_lost_share",
+    "time_to_first_loss_s", "loss_episodes", "longest_recovery_s", "lost_at_end", "marks",
+    "repeatability_std_m", "jitter_std_m", "jitter_std_axes_m",
+}  # fmt: skip
+
+
+def _run(capsys, *argv: str) -> tuple[int, str, str]:
+    rc = main(["eval", *argv])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_json_has_the_figures(seq: Seq, tmp_path, capsys):
+    track = seq.write_track(tmp_path / "t.csv", seq.hand + [0.02, 0.0, 0.0])
+    rc, out, err = _run(capsys, str(track), str(seq.dir), "--json")
+    assert rc == 0 and err == ""
+    d = json.loads(out)
+    assert set(d) == KEYS
+    assert d["hand_rms_m"] == pytest.approx(0.02, abs=1e-9)
+    assert d["tracked_share"] == 1.0 and d["time_to_first_loss_s"] is None
+    assert [m["mark"] for m in d["marks"]] == [0, 1, 2, 3]
+    mark_keys = {"mark", "rounds", "std_3d_m", "std_axes_m", "offset_m", "points", "truth_centroid"}
+    assert set(d["marks"][0]) == mark_keys
+    assert d["marks"][0]["rounds"] == 4 and len(d["marks"][0]["points"]) == 4
+
+
+def test_empty_track_json_uses_null(seq: Seq, tmp_path, capsys):
+    track = seq.write_track(tmp_path / "t.csv", np.full_like(seq.hand, np.nan))
+    rc, out, _ = _run(capsys, str(track), str(seq.dir), "--json")
+    d = json.loads(out)
+    assert rc == 0 and d["hand_rms_m"] is None and d["tracked_share"] == 0.0 and d["lost_at_end"] is True
+    assert "NaN" not in out
+
+
+def test_table_and_truth_setup_options(seq: Seq, tmp_path, capsys):
+    hand = seq.hand.copy()
+    hand[100:130] += [0.0, 0.0, 0.2]
+    track = seq.write_track(tmp_path / "t.csv", hand)
+    rc, out, _ = _run(capsys, str(track), str(seq.dir))
+    assert rc == 0
+    lines = out.splitlines()
+    assert lines[1].split() == ["figure", "armtrack", "paper"]
+    los = next(line for line in lines if line.startswith("line-of-sight error max"))
+    assert los.rstrip().endswith("8 %")
+    tracked = next(line for line in lines if line.startswith("tracked (hand error < 10 cm)"))
+    assert f"{100 * (1 - 30 / 720):.2f} %" in tracked
+    first = next(line for line in lines if line.startswith("time to first loss"))
+    assert f"{90 / 30:.2f} s" in first
+    rc2, out2, _ = _run(
+        capsys, str(track), "--truth", str(seq.dir / "truth.csv"), "--setup", str(seq.dir / "setup.toml")
+    )
+    assert rc2 == 0 and out2 == out
+
+
+def test_plots_are_written(seq: Seq, tmp_path, capsys):
+    track = seq.write_track(tmp_path / "t.csv", seq.hand + [0.01, -0.01, 0.0])
+    plots = tmp_path / "plots"
+    rc, out, _ = _run(capsys, str(track), str(seq.dir), "--json", "--plots", str(plots))
+    assert rc == 0
+    json.loads(out)  # the plots do not disturb the JSON on stdout
+    for name in ("error.png", "xyz.png", "repeatability.png"):
+        data = (plots / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["no-track", "no-seq", "nothing", "missing-column", "bad-threshold", "bad-setup"],
+)
+def test_user_errors_exit_2_with_one_line(seq: Seq, tmp_path, capsys, case):
+    track = seq.write_track(tmp_path / "t.csv", seq.hand)
+    argv = {
+        "no-track": [str(tmp_path / "none.csv"), str(seq.dir)],
+        "no-seq": [str(track), str(tmp_path / "nowhere")],
+        "nothing": [str(track)],
+        "missing-column": [str(tmp_path / "cut.csv"), str(seq.dir)],
+        "bad-threshold": [str(track), str(seq.dir), "--loss-threshold", "-1"],
+        "bad-setup": [str(track), "--truth", str(seq.dir / "truth.csv"), "--setup", str(track)],
+    }[case]
+    lines = track.read_text().splitlines()
+    (tmp_path / "cut.csv").write_text("\n".join(line.replace("hand_z", "hand_q") for line in lines) + "\n")
+    rc, out, err = _run(capsys, *argv)
+    assert rc == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and err.startswith("armtrack: ")
+    expected = {
+        "no-track": "file not found",
+        "no-seq": "sequence folder not found",
+        "nothing": "give SEQ_DIR",
+        "missing-column": "missing column(s) hand_z",
+        "bad-threshold": "loss_threshold_m",
+        "bad-setup": "not valid TOML",
+    }[case]
+    assert expected in err
+
+
+def test_help_states_defaults(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["eval", "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "(default: 0.1)" in out and "(default: 0.3)" in out and "metres" in out
