@@ -1,10 +1,158 @@
-"""`armtrack track`: placeholder until built."""
+"""``armtrack track SOURCE --setup FILE --out TRACK_CSV``: track an arm in a video, folder or camera."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO
+
+from armtrack.errors import UserError
+from armtrack.io.setup import load_setup
+from armtrack.io.track_csv import TrackWriter
+from armtrack.io.video import FileSource, Frame
+from armtrack.tracking.options import add_tracker_arguments, tracker_options_from_args
+from armtrack.tracking.result import FrameResult
+from armtrack.tracking.run import run_tracker
+from armtrack.tracking.tracker import Tracker
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("track", help="(not yet built)")
-    p.set_defaults(func=lambda args: print("armtrack track: not yet built") or 1)
+    p = sub.add_parser(
+        "track",
+        help="track the arm in a video file, an image folder or a webcam",
+        description="Track the arm in SOURCE and write the track CSV of FORMATS.md (world frame, metres, "
+        "radians). The frames before the setup's [start] frame (default 40) must show the empty scene.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("source", help="video file, folder of images, sequence folder, webcam index (0) or /dev/videoN")
+    p.add_argument("--setup", type=Path, help="setup file (TOML); default: SOURCE/setup.toml for a sequence folder")
+    p.add_argument("--out", type=Path, default=None, help="track CSV to write (default: none)")
+    p.add_argument("--jsonl", default=None, metavar="FILE", help="write one JSON object per frame ('-' = stdout)")
+    p.add_argument(
+        "--background",
+        type=Path,
+        default=None,
+        help="a separate clip (video or folder) of the empty scene to learn the background from",
+    )
+    p.add_argument("--fps", type=float, default=None, help="frame rate for timestamps, frames/s (default: the source's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_tracker_arguments(p)
+    from armtrack.live.cli_options import add_live_arguments
+
+    add_live_arguments(p)
+    p.set_defaults(func=run)
+
+
+def _is_camera(source: str) -> bool:
+    return source.isdigit() or source.startswith("/dev/")
+
+
+def _camera_frames(capture: object) -> Iterator[Frame]:
+    from armtrack.live.capture import LatestFrameCapture
+
+    assert isinstance(capture, LatestFrameCapture)
+    while True:
+        got = capture.read(timeout=10.0)
+        if got is None:
+            if capture.error:
+                print(f"armtrack: {capture.error}; the track written so far is kept", file=sys.stderr)
+            return
+        yield Frame(got.index, got.time_s, got.image)
+
+
+def run(args: argparse.Namespace) -> int:
+    source = str(args.source)
+    setup_path = args.setup
+    if setup_path is None:
+        guess = Path(source) / "setup.toml"
+        if not guess.is_file():
+            raise UserError("give --setup FILE (no setup.toml beside the source)")
+        setup_path = guess
+    setup = load_setup(setup_path)
+    if args.background_frames is not None:
+        setup = setup.with_start(_with_frame(setup, args.background_frames))
+    options = tracker_options_from_args(args)
+    from armtrack.live.cli_options import build_sinks
+
+    live = build_sinks(args, setup.camera, setup.arm, fps=args.fps)
+    if len(live):
+        from dataclasses import replace
+
+        options = replace(options, want_outline=True)
+    tracker = Tracker(setup, options)
+    if args.background is not None:
+        with FileSource(args.background, fps=args.fps) as bg:
+            for frame in bg:
+                tracker.learn_background(frame.image)
+        tracker.finish_background()
+
+    out_fh: IO[str] | None = None
+    json_fh: IO[str] | None = None
+    capture = None
+    progress = None
+    try:
+        if _is_camera(source):
+            from armtrack.live.capture import LatestFrameCapture
+
+            capture = LatestFrameCapture(int(source) if source.isdigit() else source, fps=args.fps)
+            frames: Iterator[Frame] = _camera_frames(capture)
+            total = None
+        else:
+            file_source = FileSource(source, fps=args.fps or setup.camera.fps)
+            frames = iter(file_source)
+            total = file_source.frame_count or None
+        if args.out is not None:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            out_fh = args.out.open("w", encoding="utf-8", newline="")
+            writer = TrackWriter(out_fh)
+        if args.jsonl is not None:
+            json_fh = sys.stdout if args.jsonl == "-" else open(args.jsonl, "w", encoding="utf-8")  # noqa: SIM115
+        first_row = setup.background_frames
+
+        def write(image: object, result: FrameResult) -> None:
+            if result.frame >= first_row or tracker.background is not None:
+                if out_fh is not None:
+                    writer.write(result)
+                if json_fh is not None:
+                    json_fh.write(json.dumps(result.to_json_dict()) + "\n")
+                    json_fh.flush()
+            live.handle(image, result)  # type: ignore[arg-type]
+            if progress is not None:
+                progress.update(1)
+                progress.set_postfix_str(result.status, refresh=False)
+
+        if not args.no_progress and total and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            progress = tqdm(total=total, unit="frame", desc="tracking", file=sys.stderr)
+        summary = run_tracker(tracker, frames, sinks=[write], should_stop=lambda: live.wants_stop)
+    finally:
+        if progress is not None:
+            progress.close()
+        if capture is not None:
+            capture.close()
+        if out_fh is not None:
+            out_fh.close()
+        if json_fh is not None and json_fh is not sys.stdout:
+            json_fh.close()
+        live.close()
+    n = summary.tracked + summary.lost
+    print(
+        f"armtrack: {summary.frames} frames, {summary.tracked} tracking, {summary.lost} lost; "
+        f"tracker {summary.fps:.0f} frames/s" + (f"; wrote {args.out}" if args.out else ""),
+        file=sys.stderr,
+    )
+    return 0 if n else 1
+
+
+def _with_frame(setup: object, frames: int) -> object:
+    from armtrack.io.setup import Setup, StartPose
+
+    assert isinstance(setup, Setup)
+    start = setup.start
+    if start is None:
+        return StartPose(frames)
+    return StartPose(frames, start.elbow, start.hand)

@@ -94,7 +94,7 @@ class ContourGeometry:
     d_joints_d_angles: FloatArray
 
 
-def _segment_contour(
+def _segment_points(
     camera: Camera,
     start: FloatArray,
     end: FloatArray,
@@ -102,37 +102,21 @@ def _segment_contour(
     d_start: FloatArray,
     d_end: FloatArray,
     t: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, BoolArray]:
-    """Contour points of one limb's two edges: uv (2K, 2), normals, widths, d_uv (2K, 2, 4), valid."""
-    k = len(t)
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """World contact points of one limb's two edges (2K, 3), their Jacobian (2K, 3, 4), the
+    tangents along the rulings (2K, 3) and the axis points (K, 3); None without a silhouette."""
     r0, r1 = radii
     sil = cone_silhouette(camera.position, start, end, r0, r1)
     if not sil.ok:
-        nan2 = np.full((2 * k, 2), np.nan)
-        return nan2, nan2, np.full(2 * k, np.nan), np.zeros((2 * k, 2, N_ANGLES)), np.zeros(2 * k, bool)
-    pts = ruling_points(start, end, r0, r1, sil.w, t).reshape(-1, 3)  # (2K, 3)
-    axis = end - start
-    length = float(np.linalg.norm(axis))
+        return None
+    pts = ruling_points(start, end, r0, r1, sil.w, t).reshape(-1, 3)
     radius = r0 + t * (r1 - r0)
-    d_w = silhouette_jacobian(camera.position, start, end, r0, r1, sil, d_start, d_end)
+    d_w = silhouette_jacobian(sil, d_start, d_end)
     d_pts = np.concatenate([contact_point_jacobian(t, radius, d_w[side], d_start, d_end) for side in (0, 1)])
-    w = np.repeat(sil.w, k, axis=0)
+    axis = end - start
+    tangents = axis[None, :] + (r1 - r0) * np.repeat(sil.w, len(t), axis=0)
     centres = start + t[:, None] * axis
-    all_pts = np.concatenate([pts, centres])
-    uv_all, d_uv_d_world, front = camera.project_with_jacobian(all_pts)
-    uv = uv_all[: 2 * k]
-    uv_axis = np.tile(uv_all[2 * k :], (2, 1))
-    jac_pts = d_uv_d_world[: 2 * k]
-    tangent_world = axis[None, :] + (r1 - r0) * w  # d X / d t along each ruling
-    tangent = np.einsum("nij,nj->ni", jac_pts, tangent_world)
-    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    outward = np.sign(np.einsum("ni,ni->n", normal, uv - uv_axis))
-    normal *= np.where(outward == 0, 1.0, outward)[:, None]
-    width = np.tile(np.abs(np.einsum("ni,ni->n", uv[:k] - uv[k:], normal[:k])), 2)
-    d_uv = np.einsum("nij,njp->nip", jac_pts, d_pts)
-    valid = front[: 2 * k] & np.tile(front[2 * k :], 2) & np.isfinite(uv).all(axis=1)
-    return uv, normal, width, d_uv, valid
+    return pts, d_pts, tangents, centres
 
 
 def contour_geometry(
@@ -140,34 +124,61 @@ def contour_geometry(
 ) -> ContourGeometry:
     """Predicted contour points, normals and their motion for chart ``angles`` (4,)."""
     joints, d_joints = joint_positions_with_jacobian(shape, chart, angles)
-    n = options.points_per_edge
+    k = options.points_per_edge
     zero = np.zeros((3, N_ANGLES))
-    r_upper = (shape.upper_arm_diameter[0] / 2.0, shape.upper_arm_diameter[1] / 2.0)
-    r_fore = (shape.forearm_diameter[0] / 2.0, shape.forearm_diameter[1] / 2.0)
-    up = _segment_contour(
-        camera, joints.shoulder, joints.elbow, r_upper, zero, d_joints[0], np.linspace(*options.upper_span, n)
+    segments = (
+        (joints.shoulder, joints.elbow, shape.upper_arm_diameter, zero, d_joints[0], options.upper_span),
+        (joints.elbow, joints.wrist, shape.forearm_diameter, d_joints[0], d_joints[1], options.fore_span),
     )
-    fo = _segment_contour(
-        camera,
-        joints.elbow,
-        joints.wrist,
-        r_fore,
-        d_joints[0],
-        d_joints[1],
-        np.linspace(*options.fore_span, n),
-    )
+    n = 4 * k + 1
+    uv = np.full((n, 2), np.nan)
+    normal = np.tile([1.0, 0.0], (n, 1))
+    width = np.full(n, np.inf)
+    d_uv = np.zeros((n, 2, N_ANGLES))
+    valid = np.zeros(n, dtype=bool)
+    # gather every point to project in one call: edges, axis points, then hand tip and wrist
+    world: list[FloatArray] = []
+    parts: list[tuple[int, FloatArray, FloatArray]] = []
+    for seg, (start, end, diam, d_start, d_end, span) in enumerate(segments):
+        got = _segment_points(
+            camera, start, end, (diam[0] / 2.0, diam[1] / 2.0), d_start, d_end, np.linspace(span[0], span[1], k)
+        )
+        if got is None:
+            continue
+        pts, d_pts, tangents, centres = got
+        world += [pts, centres]
+        parts.append((seg, d_pts, tangents))
+    world.append(np.stack([joints.hand, joints.wrist]))
+    uv_all, d_uv_d_world, front = camera.project_with_jacobian(np.concatenate(world))
+    pos = 0
+    for seg, d_pts, tangents in parts:
+        rows = slice(2 * k * seg, 2 * k * (seg + 1))
+        e = slice(pos, pos + 2 * k)
+        c = slice(pos + 2 * k, pos + 3 * k)
+        pos += 3 * k
+        uv_e = uv_all[e]
+        jac = d_uv_d_world[e]
+        tangent = np.einsum("nij,nj->ni", jac, tangents)
+        nrm = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+        nrm /= np.sqrt((nrm * nrm).sum(axis=1))[:, None]
+        uv_axis = np.concatenate([uv_all[c], uv_all[c]])
+        side = np.sign(((uv_e - uv_axis) * nrm).sum(axis=1))
+        nrm *= np.where(side == 0, 1.0, side)[:, None]
+        wid = np.abs(((uv_e[:k] - uv_e[k:]) * nrm[:k]).sum(axis=1))
+        uv[rows] = uv_e
+        normal[rows] = nrm
+        width[rows] = np.concatenate([wid, wid])
+        d_uv[rows] = np.einsum("nij,njp->nip", jac, d_pts)
+        valid[rows] = front[e] & np.concatenate([front[c], front[c]]) & np.isfinite(uv_e).all(axis=1)
     # hand tip: on the forearm axis, measured along the axis outward
-    uv_tip, d_tip_world, front_tip = camera.project_with_jacobian(np.stack([joints.hand, joints.wrist]))
+    uv_tip = uv_all[pos : pos + 2]
     axis_img = uv_tip[0] - uv_tip[1]
-    axis_norm = float(np.linalg.norm(axis_img))
-    tip_valid = bool(front_tip.all()) and axis_norm > 2.0
-    tip_normal = axis_img / axis_norm if tip_valid else np.array([1.0, 0.0])
-    d_tip = (d_tip_world[0] @ d_joints[2])[None]
-    uv = np.concatenate([up[0], fo[0], uv_tip[:1]])
-    normal = np.concatenate([up[1], fo[1], tip_normal[None]])
-    width = np.concatenate([up[2], fo[2], [np.inf]])
-    d_uv = np.concatenate([up[3], fo[3], d_tip])
-    valid = np.concatenate([up[4], fo[4], [tip_valid]])
+    axis_norm = float(np.hypot(axis_img[0], axis_img[1]))
+    if bool(front[pos] and front[pos + 1]) and axis_norm > 2.0:
+        uv[-1] = uv_tip[0]
+        normal[-1] = axis_img / axis_norm
+        d_uv[-1] = d_uv_d_world[pos] @ d_joints[2]
+        valid[-1] = True
     return ContourGeometry(uv, normal, width, d_uv, valid, joints, d_joints)
 
 

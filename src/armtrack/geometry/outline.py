@@ -15,6 +15,7 @@ differentiates the solve so that the measurement Jacobian follows the contour po
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,18 @@ class ConeSilhouette:
     ok: bool
     w: FloatArray
     plane_normal: FloatArray
+    # intermediate values of the solve, kept for its derivative
+    _a: FloatArray | None = None
+    _b: FloatArray | None = None
+    _solve: tuple[float, ...] = ()
+
+
+def _cross(x: FloatArray, y: FloatArray) -> FloatArray:
+    """Cross product of (3,) or (3, P) arrays along the first axis (np.cross is slow for tiny arrays)."""
+    return np.array([x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]])
+
+
+_NO_SILHOUETTE = ConeSilhouette(False, np.full((2, 3), np.nan), np.full((2, 3), np.nan))
 
 
 def cone_silhouette(
@@ -55,32 +68,33 @@ def cone_silhouette(
     a = np.asarray(start_world, float) - camera_centre_world
     b = np.asarray(end_world, float) - camera_centre_world
     axis = b - a
-    length = float(np.linalg.norm(axis))
-    bad = ConeSilhouette(False, np.full((2, 3), np.nan), np.full((2, 3), np.nan))
+    length = math.sqrt(float(axis @ axis))
     if length < 1e-9:
-        return bad
+        return _NO_SILHOUETTE
     u = axis / length
     k = (radius_end - radius_start) / length
-    c = 1.0 / np.sqrt(1.0 + k * k)
-    # n = p + gamma m, with p in span(a, b) fixed by the two linear conditions
-    gram = np.array([[a @ a, a @ b], [a @ b, b @ b]])
-    rhs = -c * np.array([radius_start, radius_end])
-    m = np.cross(a, b)
-    m_norm = float(np.linalg.norm(m))
-    if m_norm < 1e-12 * (a @ a):
-        return bad  # end-on: the axis passes through the camera centre
-    lam, mu = np.linalg.solve(gram, rhs)
+    c = 1.0 / math.sqrt(1.0 + k * k)
+    m = _cross(a, b)
+    aa, ab, bb = float(a @ a), float(a @ b), float(b @ b)
+    m_norm = math.sqrt(float(m @ m))
+    if m_norm < 1e-12 * aa:
+        return _NO_SILHOUETTE  # end-on: the axis passes through the camera centre
+    # n = p + gamma m_hat, with p in span(a, b) fixed by the two linear conditions
+    det = aa * bb - ab * ab
+    ra, rb = -c * radius_start, -c * radius_end
+    lam = (bb * ra - ab * rb) / det
+    mu = (aa * rb - ab * ra) / det
     p = lam * a + mu * b
     p2 = float(p @ p)
     if p2 >= 1.0:
-        return bad  # the camera is inside the (extended) cone
-    gamma = np.sqrt(1.0 - p2)
+        return _NO_SILHOUETTE  # the camera is inside the (extended) cone
+    gamma = math.sqrt(1.0 - p2)
     m_hat = m / m_norm
     normals = np.stack([p + gamma * m_hat, p - gamma * m_hat])
     w = normals / c + k * u
-    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    w /= np.sqrt((w * w).sum(axis=1))[:, None]
     # n . (C - O) = -r c < 0 and n . w = c > 0: each normal points from the axis outward
-    return ConeSilhouette(True, w, normals)
+    return ConeSilhouette(True, w, normals, a, b, (length, k, c, aa, ab, bb, det, lam, mu, gamma, m_norm))
 
 
 def ruling_points(
@@ -100,49 +114,37 @@ def ruling_points(
     return result
 
 
-def silhouette_jacobian(
-    camera_centre_world: FloatArray,
-    start_world: FloatArray,
-    end_world: FloatArray,
-    radius_start: float,
-    radius_end: float,
-    sil: ConeSilhouette,
-    d_start: FloatArray,
-    d_end: FloatArray,
-) -> FloatArray:
+def silhouette_jacobian(sil: ConeSilhouette, d_start: FloatArray, d_end: FloatArray) -> FloatArray:
     """Derivative of the contact directions ``w`` when the cone's end points move.
 
-    Differentiates the silhouette solve of :func:`cone_silhouette` (the limb's length is fixed,
-    so its slope is). ``d_start``, ``d_end`` are (3, P) Jacobians of the end points with respect
-    to P parameters; returns (2, 3, P).
+    Differentiates the solve of :func:`cone_silhouette` (the limb's length is fixed, so its
+    slope is). ``d_start``, ``d_end`` are (3, P) Jacobians of the end points with respect to P
+    parameters; returns (2, 3, P).
     """
-    a = np.asarray(start_world, float) - camera_centre_world
-    b = np.asarray(end_world, float) - camera_centre_world
-    axis = b - a
-    length = float(np.linalg.norm(axis))
-    u = axis / length
-    k = (radius_end - radius_start) / length
-    c = 1.0 / np.sqrt(1.0 + k * k)
-    gram = np.array([[a @ a, a @ b], [a @ b, b @ b]])
-    lam_mu = np.linalg.solve(gram, -c * np.array([radius_start, radius_end]))
-    p = lam_mu[0] * a + lam_mu[1] * b
-    gamma = np.sqrt(max(1.0 - float(p @ p), 1e-12))
-    m = np.cross(a, b)
-    m_norm = float(np.linalg.norm(m))
-    m_hat = m / m_norm
+    if not sil.ok or sil._a is None or sil._b is None:
+        return np.full((2, 3, d_start.shape[1]), np.nan)
+    a, b = sil._a, sil._b
+    length, k, c, aa, ab, bb, det, lam, mu, gamma, m_norm = sil._solve
+    p = lam * a + mu * b
+    m_hat = _cross(a, b) / m_norm
+    u = (b - a) / length
     da, db = d_start, d_end  # (3, P)
     a_da, a_db, b_da, b_db = a @ da, a @ db, b @ da, b @ db  # (P,)
-    d_gram = np.array([[2.0 * a_da, a_db + b_da], [a_db + b_da, 2.0 * b_db]])  # (2, 2, P)
-    d_lam_mu = -np.linalg.solve(gram, np.einsum("ijp,j->ip", d_gram, lam_mu))  # (2, P)
-    dp = np.outer(a, d_lam_mu[0]) + lam_mu[0] * da + np.outer(b, d_lam_mu[1]) + lam_mu[1] * db
+    # d(lam, mu) = -G^-1 dG (lam, mu), with G the Gram matrix of a and b
+    r0 = 2.0 * a_da * lam + (a_db + b_da) * mu
+    r1 = (a_db + b_da) * lam + 2.0 * b_db * mu
+    d_lam = -(bb * r0 - ab * r1) / det
+    d_mu = -(aa * r1 - ab * r0) / det
+    dp = np.outer(a, d_lam) + lam * da + np.outer(b, d_mu) + mu * db
     d_gamma = -(p @ dp) / gamma  # (P,)
-    dm = np.cross(da.T, b).T + np.cross(a, db.T).T  # (3, P)
+    dm = _cross(da, b[:, None]) + _cross(a[:, None], db)  # (3, P)
     dm_hat = (dm - np.outer(m_hat, m_hat @ dm)) / m_norm
-    du = ((db - da) - np.outer(u, u @ (db - da))) / length
+    d_axis = db - da
+    du = (d_axis - np.outer(u, u @ d_axis)) / length
+    swing = np.outer(m_hat, d_gamma) + gamma * dm_hat
     out = np.empty((2, 3, da.shape[1]))
     for side, sign in enumerate((1.0, -1.0)):
-        dn = dp + sign * (np.outer(m_hat, d_gamma) + gamma * dm_hat)
-        dw = dn / c + k * du
+        dw = (dp + sign * swing) / c + k * du
         w = sil.w[side]
         out[side] = dw - np.outer(w, w @ dw)  # w is a unit vector: keep its derivative tangent
     return out

@@ -275,10 +275,10 @@ class Motion:
 
 
 def start_states(shape: ArmShape) -> ArmStates:
-    """The default held start pose: upper arm down and a little forward, forearm forward over the lap."""
+    """The default held start pose: upper arm down and a little out, forearm forward and across the belly."""
     lat = shape.side_sign
-    up = _unit(np.array([[0.2, 0.18 * lat, -0.96]]))
-    fo = _unit(np.array([[0.93, -0.18 * lat, -0.3]]))
+    up = _unit(np.array([[0.25, 0.22 * lat, -0.94]]))
+    fo = _unit(np.array([[0.62, -0.78 * lat, 0.08]]))
     return ArmStates(up, fo, fo.copy(), np.array([-1], dtype=np.int64))
 
 
@@ -469,8 +469,8 @@ def repeat_marks(shape: ArmShape) -> list[Waypoint]:
     """The four marked places of the repeatability protocol, spread over the workspace."""
     lat = shape.side_sign
     spots = [
-        ((0.36, 0.10 * lat, -0.34), 0.0),  # low, in front
-        ((0.30, -0.22 * lat, -0.30), 0.35),  # low, across the body
+        ((0.34, 0.06 * lat, -0.22), 0.0),  # low, in front
+        ((0.30, -0.22 * lat, -0.20), 0.35),  # low, across the body
         ((0.26, -0.12 * lat, 0.06), 0.25),  # high, across
         ((0.30, 0.24 * lat, -0.02), -0.25),  # high, out to the side
     ]

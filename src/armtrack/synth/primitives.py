@@ -35,7 +35,7 @@ class Sphere:
     def bound(self) -> tuple[FloatArray, float]:
         return self.centre, self.radius
 
-    def intersect(self, origin: FloatArray, dirs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def intersect(self, origin: FloatArray, dirs: FloatArray) -> FloatArray:
         oc = origin - self.centre
         b = np.einsum("...i,...i->...", np.broadcast_to(oc, dirs.shape), dirs)
         c = np.einsum("...i,...i->...", oc, oc) - self.radius**2
@@ -45,9 +45,12 @@ class Sphere:
         t0 = -b - sq
         t1 = -b + sq
         t = np.where(t0 > T_MIN_M, t0, np.where(t1 > T_MIN_M, t1, np.inf))
-        t = np.where(ok, t, np.inf)
-        hit = origin + dirs * np.where(np.isfinite(t), t, 0.0)[:, None]
-        return t, (hit - self.centre) / self.radius
+        out: FloatArray = np.where(ok, t, np.inf)
+        return out
+
+    def normal_at(self, pts: FloatArray) -> FloatArray:
+        out: FloatArray = (pts - self.centre) / self.radius
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,7 +65,7 @@ class Ellipsoid:
     def bound(self) -> tuple[FloatArray, float]:
         return self.centre, float(np.max(self.semi))
 
-    def intersect(self, origin: FloatArray, dirs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def intersect(self, origin: FloatArray, dirs: FloatArray) -> FloatArray:
         # map to the unit sphere: x' = (axes @ (x - c)) / semi
         scale = self.axes / self.semi[:, None]
         o = (np.asarray(origin) - self.centre) @ scale.T
@@ -76,11 +79,13 @@ class Ellipsoid:
         t0 = (-b - sq) / a
         t1 = (-b + sq) / a
         t = np.where(t0 > T_MIN_M, t0, np.where(t1 > T_MIN_M, t1, np.inf))
-        t = np.where(ok, t, np.inf)
-        local = o + d * np.where(np.isfinite(t), t, 0.0)[:, None]
+        out: FloatArray = np.where(ok, t, np.inf)
+        return out
+
+    def normal_at(self, pts: FloatArray) -> FloatArray:
         # gradient of |x'|^2 in world coordinates
-        normal = _unit_rows((local / self.semi) @ self.axes)
-        return t, normal
+        local = (pts - self.centre) @ self.axes.T
+        return _unit_rows((local / self.semi**2) @ self.axes)
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +104,7 @@ class RoundCone:
     def bound(self) -> tuple[FloatArray, float]:
         return 0.5 * (self.a + self.b), 0.5 * float(np.linalg.norm(self.b - self.a)) + max(self.ra, self.rb)
 
-    def intersect(self, origin: FloatArray, dirs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def intersect(self, origin: FloatArray, dirs: FloatArray) -> FloatArray:
         ra, rb = self.ra, self.rb
         ba = self.b - self.a
         oa = np.broadcast_to(np.asarray(origin) - self.a, dirs.shape)
@@ -130,12 +135,25 @@ class RoundCone:
         t_b = np.where(t_b > T_MIN_M, t_b, np.inf)
         cap_b = t_b < t_a
         t_cap = np.where(cap_b, t_b, t_a)
-        t = np.where(body_hit, t_body, t_cap)
-        ts = np.where(np.isfinite(t), t, 0.0)[:, None]
-        n_body = d2 * (oa + ts * dirs) - ba * y[:, None]
-        n_cap = np.where(cap_b[:, None], (ob + ts * dirs) / rb, (oa + ts * dirs) / ra)
-        normal = _unit_rows(np.where(body_hit[:, None], n_body, n_cap))
-        return t, normal
+        out: FloatArray = np.where(body_hit, t_body, t_cap)
+        return out
+
+    def normal_at(self, pts: FloatArray) -> FloatArray:
+        ba = self.b - self.a
+        length = float(np.linalg.norm(ba))
+        e = ba / length
+        sin_t = (self.ra - self.rb) / length
+        cos_t = np.sqrt(max(1.0 - sin_t * sin_t, 0.0))
+        q = pts - self.a
+        along = q @ e
+        radial = _unit_rows(q - along[:, None] * e)
+        n_body = cos_t * radial + sin_t * e
+        # the body is tangent to cap A up to ra*sin and to cap B from length + rb*sin
+        cap_a = along < self.ra * sin_t
+        cap_b = along > length + self.rb * sin_t
+        n = np.where(cap_a[:, None], q / self.ra, n_body)
+        n = np.where(cap_b[:, None], (pts - self.b) / self.rb, n)
+        return _unit_rows(n)
 
 
 Primitive = Sphere | Ellipsoid | RoundCone
@@ -153,27 +171,53 @@ def ellipsoid_along(
     return Ellipsoid(np.asarray(centre, dtype=float), np.stack([e0, e1, e2]), np.array(semi, dtype=float), material)
 
 
+def _near_bound(prim: Primitive, origins: FloatArray, dirs: FloatArray) -> NDArray[np.bool_]:
+    """(M,) True where a ray passes through the primitive's bounding sphere (cheap culling)."""
+    c, r = prim.bound()
+    oc = c - origins
+    proj = np.einsum("...i,...i->...", np.broadcast_to(oc, dirs.shape), dirs)
+    d2 = np.einsum("...i,...i->...", oc, oc) - proj * proj
+    out: NDArray[np.bool_] = (d2 < r * r) & (proj > -r)
+    return out
+
+
 def nearest_hit(
     prims: list[Primitive], origin: FloatArray, dirs: FloatArray
 ) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
-    """First hit over ``prims``: distance (M,), normal (M, 3), material (M,) (-1 for a miss)."""
+    """First hit over ``prims`` of rays from one origin (3,).
+
+    Returns distance (M,) (inf for a miss), outward normal (M, 3) and material (M,) (-1 for a miss).
+    """
     m = len(dirs)
     best_t = np.full(m, np.inf)
-    best_n = np.zeros((m, 3))
-    best_mat = np.full(m, -1, dtype=np.int64)
-    for prim in prims:
-        t, n = prim.intersect(origin, dirs)
-        closer = t < best_t
-        best_t = np.where(closer, t, best_t)
-        best_n[closer] = n[closer]
-        best_mat[closer] = prim.material
-    return best_t, best_n, best_mat
+    best_k = np.full(m, -1, dtype=np.int64)
+    for k, prim in enumerate(prims):
+        idx = np.flatnonzero(_near_bound(prim, origin, dirs))
+        if len(idx) == 0:
+            continue
+        t = prim.intersect(origin, dirs[idx])
+        closer = t < best_t[idx]
+        best_t[idx[closer]] = t[closer]
+        best_k[idx[closer]] = k
+    normals = np.zeros((m, 3))
+    materials = np.full(m, -1, dtype=np.int64)
+    for k, prim in enumerate(prims):
+        idx = np.flatnonzero(best_k == k)
+        if len(idx) == 0:
+            continue
+        pts = origin + dirs[idx] * best_t[idx, None]
+        normals[idx] = prim.normal_at(pts)
+        materials[idx] = prim.material
+    return best_t, normals, materials
 
 
 def any_hit(prims: list[Primitive], origins: FloatArray, dirs: FloatArray, t_max: FloatArray) -> NDArray[np.bool_]:
-    """(M,) True where a ray hits any primitive before ``t_max`` (M,)."""
+    """(M,) True where a ray from ``origins`` (M, 3) hits any primitive before ``t_max`` (M,)."""
     blocked = np.zeros(len(dirs), dtype=bool)
     for prim in prims:
-        t, _ = prim.intersect(origins, dirs)
-        blocked |= t < t_max
+        idx = np.flatnonzero(~blocked & _near_bound(prim, origins, dirs))
+        if len(idx) == 0:
+            continue
+        t = prim.intersect(origins[idx], dirs[idx])
+        blocked[idx[t < t_max[idx]]] = True
     return blocked

@@ -74,6 +74,8 @@ class TrackerOptions:
     lose_frames: int = 6
     max_elbow_flexion: float = math.radians(160.0)
     initial_bias_std_px: float = 1.0
+    #: Fill ``FrameResult.outline_uv_px`` (for displays; costs about a millisecond a frame).
+    want_outline: bool = False
     default_fps: float = 30.0
 
 
@@ -272,7 +274,7 @@ class Tracker:
             velocities=state.mean[N_ANGLES:BIAS].copy(),
             hand_std_world=np.sqrt(np.maximum(np.diag(hand_cov), 0.0)),
             nis=nis,
-            outline_uv_px=outline_polylines(self.camera, arm, joints),
+            outline_uv_px=outline_polylines(self.camera, arm, joints) if self.options.want_outline else [],
             samples_uv_px=samples,
             stage_ms=stage_ms,
         )

@@ -65,6 +65,9 @@ class BackgroundModel:
     _lo: U8Array
     _hi: U8Array
     _grid: NDArray[np.intp]
+    _inv_luma: F32Array
+    _chroma_offset: F32Array
+    _shadow_tol: F32Array
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -117,7 +120,14 @@ def build_model(
     h, w = mean.shape[:2]
     gy, gx = np.mgrid[4 : h - 4 : 16, 4 : w - 4 : 16]
     grid = np.stack([gy.ravel(), gx.ravel()], axis=1)
-    return BackgroundModel(mean.astype(np.float32), sigma.astype(np.float32), frames, options, lo, hi, grid)
+    mean32 = mean.astype(np.float32)
+    sigma32 = sigma.astype(np.float32)
+    inv_luma = 1.0 / np.maximum(mean32[..., 0], 1.0)
+    chroma_offset = np.ascontiguousarray(mean32[..., 1:] - 128.0)
+    shadow_tol = options.shadow_chroma_tol + options.t_chroma * np.maximum(sigma32[..., 1], sigma32[..., 2])
+    return BackgroundModel(
+        mean32, sigma32, frames, options, lo, hi, grid, inv_luma, chroma_offset, shadow_tol.astype(np.float32)
+    )
 
 
 def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
@@ -182,16 +192,13 @@ def _shadow(model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int]
     """1 where a foreground pixel is explained as a shadow of the background."""
     x0, y0, x1, y1 = roi
     opts = model.options
-    rows, cols = np.nonzero(mask)
-    mean = model.mean[y0:y1, x0:x1][rows, cols]
-    pix = ycc[rows, cols].astype(np.float32)
-    ratio = pix[:, 0] / np.maximum(mean[:, 0], 1.0)
+    pix = ycc.astype(np.float32)
+    ratio = pix[..., 0] * model._inv_luma[y0:y1, x0:x1]
     lo, hi = opts.shadow_ratio
     # chroma offsets from neutral (128) scale with the light in a shadow
-    chroma_pred = 128.0 + (mean[:, 1:] - 128.0) * ratio[:, None]
-    chroma_err = np.abs(pix[:, 1:] - chroma_pred).max(axis=1)
-    sig = model.sigma[y0:y1, x0:x1][rows, cols, 1:].max(axis=1)
-    is_shadow = (ratio >= lo) & (ratio <= hi) & (chroma_err <= opts.shadow_chroma_tol + opts.t_chroma * sig)
-    out = np.zeros_like(mask)
-    out[rows[is_shadow], cols[is_shadow]] = 1
-    return out
+    off = model._chroma_offset[y0:y1, x0:x1]
+    err_cr = np.abs(pix[..., 1] - 128.0 - off[..., 0] * ratio)
+    err_cb = np.abs(pix[..., 2] - 128.0 - off[..., 1] * ratio)
+    tol = model._shadow_tol[y0:y1, x0:x1]
+    is_shadow = (ratio >= lo) & (ratio <= hi) & (err_cr <= tol) & (err_cb <= tol) & (mask == 1)
+    return is_shadow.astype(np.uint8)

@@ -1,0 +1,296 @@
+"""Synthetic sequences with ground truth: the options, the lazy sequence and the folder writer.
+
+A sequence is ``background_frames`` of the empty room, then the person holding the start
+pose for ``hold_s``, then ``seconds`` of motion. Truth has a row for every frame; before the
+motion it holds the start pose. Times in the options (``cut_at``, ``leave_at``) are seconds
+after the motion starts, like ``seconds``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from armtrack.errors import UserError
+from armtrack.geometry.arm import ArmShape
+from armtrack.geometry.camera import Camera
+from armtrack.io.setup import Setup, StartPose, paper_camera, save_setup
+from armtrack.io.track_csv import write_truth
+from armtrack.synth.bvh import load_bvh
+from armtrack.synth.motion import (
+    ArmStates,
+    CutMotion,
+    LeaveMotion,
+    Motion,
+    joints_from_states,
+    mocap_motion,
+    out_of_view_pose,
+    random_pose,
+    reach_duration_s,
+    reach_motion,
+    repeat_motion,
+    wave_motion,
+)
+from armtrack.synth.render import ArmPose3d, Renderer, RenderOptions
+
+FloatArray = NDArray[np.float64]
+
+MOTIONS = ("reach", "repeat", "wave", "mocap")
+
+
+@dataclass(frozen=True)
+class SynthOptions:
+    """Everything that defines a synthetic sequence (times in seconds, angles in degrees)."""
+
+    motion: str = "reach"
+    seconds: float = 10.0
+    speed: float = 1.0
+    seed: int = 0
+    fps: float = 30.0
+    width: int = 640
+    height: int = 480
+    bvh: str | Path | None = None
+    start_time: float = 0.0
+    shadows: bool = True
+    noise: float = 2.0
+    flicker: float = 0.01
+    motion_blur: int = 0
+    jpeg_quality: int | None = None
+    background_frames: int = 40
+    hold_s: float = 1.0
+    cut_at: float | None = None
+    leave_at: float | None = None
+    camera_distance: float = 1.3
+    camera_tilt_deg: float = 30.0
+    hfov_deg: float = 65.0
+    camera_azimuth_deg: float = 0.0
+    side: str = "right"
+    wrist_bend_deg: float = 12.0
+    exposure: float = 0.5
+    arm: ArmShape | None = None
+
+    def validate(self) -> None:
+        """Raise UserError with one line for the first bad value."""
+        if self.motion not in MOTIONS:
+            raise UserError(f"synth: motion must be one of {', '.join(MOTIONS)}, got {self.motion!r}")
+        if self.motion == "mocap" and self.bvh is None:
+            raise UserError("synth: motion 'mocap' needs a BVH file (--bvh FILE)")
+        checks = [
+            ("seconds", self.seconds, self.seconds > 0),
+            ("speed", self.speed, self.speed > 0),
+            ("fps", self.fps, self.fps > 0),
+            ("width", self.width, self.width >= 16),
+            ("height", self.height, self.height >= 16),
+            ("noise", self.noise, self.noise >= 0),
+            ("flicker", self.flicker, 0 <= self.flicker < 0.5),
+            ("motion_blur", self.motion_blur, self.motion_blur >= 0),
+            ("background_frames", self.background_frames, self.background_frames >= 0),
+            ("hold_s", self.hold_s, self.hold_s >= 0),
+            ("camera_distance", self.camera_distance, self.camera_distance > 0.3),
+            ("hfov_deg", self.hfov_deg, 10 < self.hfov_deg < 150),
+            ("wrist_bend_deg", self.wrist_bend_deg, 0 <= self.wrist_bend_deg <= 60),
+            ("exposure", self.exposure, 0 < self.exposure <= 1),
+        ]
+        for name, value, ok in checks:
+            if not ok:
+                raise UserError(f"synth: {name} out of range, got {value}")
+        if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
+            raise UserError(f"synth: jpeg quality must be in 1..100, got {self.jpeg_quality}")
+        if self.side not in ("right", "left"):
+            raise UserError(f"synth: side must be 'right' or 'left', got {self.side!r}")
+        for name, at in (("cut_at", self.cut_at), ("leave_at", self.leave_at)):
+            if at is not None and not 0 < at < self.seconds:
+                raise UserError(
+                    f"synth: {name} must be within the motion (0, {self.seconds}) s after the hold, got {at}"
+                )
+
+
+@dataclass(frozen=True, eq=False)
+class Truth:
+    """Ground truth per frame: (N,) frame, time_s, mark; (N, 3) elbow, wrist, hand (world, metres)."""
+
+    frame: NDArray[np.int64]
+    time_s: FloatArray
+    elbow: FloatArray
+    wrist: FloatArray
+    hand: FloatArray
+    mark: NDArray[np.int64]
+    hand_dir: FloatArray = field(repr=False)
+
+    def __len__(self) -> int:
+        return len(self.frame)
+
+
+def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera) -> Motion:
+    """The motion of ``opts`` with its events, seeded by ``opts.seed``."""
+    rng = np.random.default_rng([opts.seed, 1])
+    bend = math.radians(opts.wrist_bend_deg)
+    motion: Motion
+    if opts.motion == "reach":
+        motion = reach_motion(shape, camera, rng, seconds=opts.seconds, speed=opts.speed, max_bend_rad=bend)
+    elif opts.motion == "repeat":
+        motion = repeat_motion(shape, rng, seconds=opts.seconds, speed=opts.speed)
+    elif opts.motion == "wave":
+        motion = wave_motion(shape, speed=opts.speed, max_bend_rad=bend, rng=rng)
+    else:
+        assert opts.bvh is not None
+        clip = load_bvh(opts.bvh)
+        motion = mocap_motion(clip, shape, speed=opts.speed, start_time_s=opts.start_time, max_bend_rad=bend)
+    ev_rng = np.random.default_rng([opts.seed, 2])
+    if opts.cut_at is not None:
+        here = joints_from_states(shape, motion.states(np.array([opts.cut_at]))).hand[0]
+        pose = random_pose(shape, camera, ev_rng, away_from=here, max_bend_rad=bend)
+        back = reach_duration_s(0.4) / opts.speed
+        motion = CutMotion(motion, pose, opts.cut_at, back)
+    if opts.leave_at is not None:
+        pose = out_of_view_pose(shape, camera)
+        move = reach_duration_s(0.5) / opts.speed
+        motion = LeaveMotion(motion, pose, opts.leave_at, move, away_s=1.0)
+    return motion
+
+
+class Sequence:
+    """A synthetic sequence: setup and truth at once, frames rendered lazily and deterministically."""
+
+    def __init__(self, opts: SynthOptions):
+        opts.validate()
+        self.opts = opts
+        shape = opts.arm if opts.arm is not None else ArmShape(side=opts.side)
+        camera = paper_camera(
+            distance_m=opts.camera_distance,
+            tilt_deg=opts.camera_tilt_deg,
+            hfov_deg=opts.hfov_deg,
+            width=opts.width,
+            height=opts.height,
+            azimuth_deg=opts.camera_azimuth_deg,
+            target_world=tuple(float(v) for v in shape.shoulder_world),  # type: ignore[arg-type]
+            fps=opts.fps,
+        )
+        self.motion = build_motion(opts, shape, camera)
+        self.n_background = opts.background_frames
+        self.n_hold = int(round(opts.hold_s * opts.fps))
+        self.n_motion = int(round(opts.seconds * opts.fps))
+        self.motion_start_frame = self.n_background + self.n_hold
+        n = self.motion_start_frame + self.n_motion
+        frames = np.arange(n, dtype=np.int64)
+        states = self._states(self._motion_time(frames.astype(float)))
+        joints = joints_from_states(shape, states)
+        mark = np.where(frames >= self.motion_start_frame, states.mark, -1).astype(np.int64)
+        self.truth = Truth(frames, frames / opts.fps, joints.elbow, joints.wrist, joints.hand, mark, states.hand_dir)
+        k = self.n_background
+        start = StartPose(
+            frame=k,
+            elbow=tuple(float(v) for v in joints.elbow[k if k < n else 0]),  # type: ignore[arg-type]
+            hand=tuple(float(v) for v in joints.hand[k if k < n else 0]),  # type: ignore[arg-type]
+        )
+        self.setup = Setup(camera, shape, start)
+        self._renderer: Renderer | None = None
+
+    def __len__(self) -> int:
+        return len(self.truth)
+
+    def _motion_time(self, frame: FloatArray) -> FloatArray:
+        out: FloatArray = (frame - self.motion_start_frame) / self.opts.fps
+        return out
+
+    def _states(self, t_motion: FloatArray) -> ArmStates:
+        before = t_motion < 0
+        states = self.motion.states(np.maximum(t_motion, 0.0))
+        if np.any(before):
+            hold = ArmStates.repeat(self.motion.start, len(t_motion))
+            sel = before[:, None]
+            states = ArmStates(
+                np.where(sel, hold.upper_dir, states.upper_dir),
+                np.where(sel, hold.fore_dir, states.fore_dir),
+                np.where(sel, hold.hand_dir, states.hand_dir),
+                np.where(before, -1, states.mark).astype(np.int64),
+            )
+        return states
+
+    @property
+    def renderer(self) -> Renderer:
+        if self._renderer is None:
+            o = self.opts
+            options = RenderOptions(shadows=o.shadows, noise=o.noise, flicker=o.flicker, jpeg_quality=o.jpeg_quality)
+            self._renderer = Renderer(self.setup.camera, self.setup.arm, options)
+        return self._renderer
+
+    def poses(self, i: int) -> list[ArmPose3d] | None:
+        """The arm poses averaged into frame ``i`` (one without motion blur); None for an empty frame."""
+        if i < self.n_background:
+            return None
+        n_sub = max(int(self.opts.motion_blur), 1)
+        if n_sub == 1:
+            offsets = np.zeros(1)
+        else:
+            offsets = ((np.arange(n_sub) + 0.5) / n_sub - 0.5) * self.opts.exposure
+        t = self._motion_time(i + offsets)
+        states = self._states(t)
+        joints = joints_from_states(self.setup.arm, states)
+        return [ArmPose3d(joints.elbow[k], joints.wrist[k], states.hand_dir[k]) for k in range(len(t))]
+
+    def render(self, i: int) -> NDArray[np.uint8]:
+        """Frame ``i`` as (H, W, 3) uint8 BGR; the same seed and index always give the same pixels."""
+        if not 0 <= i < len(self):
+            raise IndexError(f"frame {i} outside 0..{len(self) - 1}")
+        rng = np.random.default_rng([self.opts.seed, 3, i])
+        renderer = self.renderer
+        return renderer.finish(renderer.radiance(self.poses(i)), rng)
+
+    def frames(self) -> Iterator[NDArray[np.uint8]]:
+        for i in range(len(self)):
+            yield self.render(i)
+
+
+def make_sequence(opts: SynthOptions) -> Sequence:
+    """Build a sequence (setup and truth; rendering happens on demand)."""
+    return Sequence(opts)
+
+
+def write_sequence(
+    seq: Sequence, out_dir: str | Path, *, video: bool = True, frames: bool = True, progress: bool = True
+) -> Path:
+    """Write the FORMATS.md folder: ``video.mp4``, ``frames/NNNNNN.png``, ``setup.toml``, ``truth.csv``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_setup(seq.setup, out / "setup.toml")
+    tr = seq.truth
+    write_truth(
+        out / "truth.csv",
+        (
+            (int(tr.frame[i]), float(tr.time_s[i]), tr.elbow[i], tr.wrist[i], tr.hand[i],
+             int(tr.mark[i]) if seq.opts.motion == "repeat" else None)
+            for i in range(len(tr))
+        ),
+    )
+    cam = seq.setup.camera
+    writer = None
+    if video:
+        fourcc = cv2.VideoWriter.fourcc(*"mp4v")
+        writer = cv2.VideoWriter(str(out / "video.mp4"), fourcc, float(seq.opts.fps), (cam.width, cam.height))
+        if not writer.isOpened():
+            raise UserError(f"{out / 'video.mp4'}: OpenCV cannot write MP4 (mp4v) video here")
+    if frames:
+        (out / "frames").mkdir(exist_ok=True)
+    indices: Iterator[int] | range = range(len(seq))
+    if progress:
+        from tqdm import tqdm
+
+        indices = iter(tqdm(range(len(seq)), desc="synth", unit="frame"))
+    try:
+        for i in indices:
+            img = seq.render(i)
+            if writer is not None:
+                writer.write(img)
+            if frames:
+                cv2.imwrite(str(out / "frames" / f"{i:06d}.png"), img)
+    finally:
+        if writer is not None:
+            writer.release()
+    return out

@@ -1,0 +1,74 @@
+"""Command-line options of the tracker, shared by ``track``, ``demo`` and ``bench``."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+
+from armtrack.errors import UserError
+from armtrack.tracking.tracker import TrackerOptions
+
+_DEFAULT = TrackerOptions()
+
+
+def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("tracker")
+    bg = _DEFAULT.background
+    ms = _DEFAULT.measurement
+    g.add_argument(
+        "--background-frames",
+        type=int,
+        default=None,
+        help="frames of empty scene at the start of the source (default: the setup's [start] frame, else 40)",
+    )
+    g.add_argument("--t-luma", type=float, default=bg.t_luma, help="luminance threshold T_l, in standard deviations")
+    g.add_argument("--t-chroma", type=float, default=bg.t_chroma, help="chrominance threshold T_c, in std devs")
+    g.add_argument("--no-shadows", action="store_true", help="do not suppress shadows in the foreground mask")
+    g.add_argument("--no-gain", action="store_true", help="do not compensate global gain/exposure changes")
+    g.add_argument(
+        "--levels",
+        default=",".join(str(f) for f in _DEFAULT.levels),
+        help="blur-pyramid factors, coarse to fine (1 = the paper's single level at sigma 1.66 px)",
+    )
+    g.add_argument("--points-per-edge", type=int, default=ms.points_per_edge, help="contour points per limb edge")
+    g.add_argument(
+        "--samples-across",
+        type=int,
+        default=len(ms.offsets),
+        help="samples across the contour at each point (the paper's 4), spaced one blur sigma",
+    )
+    g.add_argument(
+        "--accel-density",
+        type=float,
+        default=_DEFAULT.dynamics.accel_density,
+        help="random-walk density of the joint-velocity model, rad^2/s^3",
+    )
+
+
+def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
+    try:
+        levels = tuple(int(v) for v in str(args.levels).split(","))
+    except ValueError:
+        raise UserError(f"--levels expects factors like 4,2,1, got {args.levels!r}") from None
+    if not levels or any(f < 1 or f > 16 for f in levels):
+        raise UserError(f"--levels factors must be 1 to 16, got {args.levels!r}")
+    for name in ("t_luma", "t_chroma", "accel_density"):
+        if not getattr(args, name) > 0:
+            raise UserError(f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}")
+    if args.points_per_edge < 1 or args.samples_across < 1:
+        raise UserError("--points-per-edge and --samples-across must be at least 1")
+    n = args.samples_across
+    offsets = tuple(float(k - (n - 1) / 2.0) for k in range(n))
+    return replace(
+        _DEFAULT,
+        background=replace(
+            _DEFAULT.background,
+            t_luma=args.t_luma,
+            t_chroma=args.t_chroma,
+            shadow_suppression=not args.no_shadows,
+            gain_compensation=not args.no_gain,
+        ),
+        measurement=replace(_DEFAULT.measurement, points_per_edge=args.points_per_edge, offsets=offsets),
+        dynamics=replace(_DEFAULT.dynamics, accel_density=args.accel_density),
+        levels=levels,
+    )

@@ -1,0 +1,88 @@
+"""Run a tracker over a frame source, writing the track and feeding any live outputs."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from armtrack.errors import UserError
+from armtrack.io.video import Frame
+from armtrack.tracking.result import FrameResult
+from armtrack.tracking.tracker import Tracker
+
+FrameSink = Callable[[NDArray[np.uint8], FrameResult], None]
+
+
+@dataclass
+class RunSummary:
+    """What happened over a run."""
+
+    frames: int = 0
+    tracked: int = 0
+    lost: int = 0
+    init: int = 0
+    seconds: float = 0.0
+    stage_ms: dict[str, float] = field(default_factory=dict)
+    stopped: str = ""
+
+    @property
+    def fps(self) -> float:
+        """Frames per second of the tracker's own per-frame path (decode and output excluded)."""
+        total = sum(self.stage_ms.values())
+        n = self.tracked + self.lost
+        return 1e3 * n / total if total > 0 and n else float("nan")
+
+
+def run_tracker(
+    tracker: Tracker,
+    frames: Iterable[Frame],
+    *,
+    sinks: Iterable[FrameSink] = (),
+    should_stop: Callable[[], bool] = lambda: False,
+) -> RunSummary:
+    """Track every frame of ``frames`` and hand each result to every sink.
+
+    Raises
+    ------
+    UserError
+        When the frames' size is not the setup's, or the source ends before the background
+        period does.
+    """
+    camera = tracker.setup.camera
+    summary = RunSummary()
+    sink_list = list(sinks)
+    start = time.perf_counter()
+    for frame in frames:
+        h, w = frame.image.shape[:2]
+        if (w, h) != (camera.width, camera.height):
+            raise UserError(
+                f"the source's frames are {w}x{h} but the setup's camera is {camera.width}x{camera.height}: "
+                "use the setup of this camera (or calibrate it)"
+            )
+        result = tracker.process(frame.image, frame.time_s, frame.index)
+        summary.frames += 1
+        if result.status == "tracking":
+            summary.tracked += 1
+        elif result.status == "lost":
+            summary.lost += 1
+        else:
+            summary.init += 1
+        for key, ms in result.stage_ms.items():
+            summary.stage_ms[key] = summary.stage_ms.get(key, 0.0) + ms
+        for sink in sink_list:
+            sink(frame.image, result)
+        if should_stop():
+            summary.stopped = "stopped by the display"
+            break
+    summary.seconds = time.perf_counter() - start
+    if summary.frames and tracker.background is None:
+        needed = tracker.setup.background_frames
+        raise UserError(
+            f"the source ended after {summary.frames} frames, before the {needed} frames of empty scene "
+            "that the background model learns from"
+        )
+    return summary

@@ -1,0 +1,112 @@
+"""The background model against known statistics, and the foreground it gives."""
+
+import numpy as np
+import pytest
+
+from armtrack.vision.background import BackgroundLearner, BackgroundOptions, foreground_mask
+from armtrack.vision.sampling import blur_level, effective_sigma, sample
+
+
+def _frames(rng, n=40, shape=(60, 80), level=120, noise=3.0):
+    base = np.full(shape + (3,), level, dtype=float)
+    base[:, :, 2] += np.linspace(0, 60, shape[1])  # a colour ramp across the scene
+    return base, [np.clip(base + rng.normal(0, noise, base.shape), 0, 255).astype(np.uint8) for _ in range(n)]
+
+
+def test_learned_statistics_match_the_frames():
+    import cv2
+
+    rng = np.random.default_rng(0)
+    _, frames = _frames(rng)
+    learner = BackgroundLearner()
+    for f in frames:
+        learner.add(f)
+    model = learner.model(BackgroundOptions(min_sigma_luma=0.0, min_sigma_chroma=0.0))
+    ycc = np.stack([cv2.cvtColor(f, cv2.COLOR_BGR2YCrCb).astype(float) for f in frames])
+    np.testing.assert_allclose(model.mean, ycc.mean(axis=0), atol=1e-3)
+    np.testing.assert_allclose(model.sigma, ycc.std(axis=0, ddof=1), atol=1e-3)
+    assert model.frames == 40
+
+
+def test_zero_variance_is_floored():
+    frame = np.full((20, 30, 3), 100, np.uint8)
+    learner = BackgroundLearner()
+    for _ in range(5):
+        learner.add(frame)
+    model = learner.model(BackgroundOptions(min_sigma_luma=2.5, min_sigma_chroma=1.5))
+    assert model.sigma[..., 0].min() == pytest.approx(2.5)
+    assert model.sigma[..., 1:].min() == pytest.approx(1.5)
+    # a flicker of 3 grey levels is not foreground
+    mask, _ = foreground_mask(model, frame + 3)
+    assert mask.sum() == 0
+
+
+def test_thresholds_in_standard_deviations():
+    rng = np.random.default_rng(1)
+    base, frames = _frames(rng, noise=4.0)
+    learner = BackgroundLearner()
+    for f in frames:
+        learner.add(f)
+    opts = BackgroundOptions(t_luma=3.0, t_chroma=3.0, gain_compensation=False, shadow_suppression=False)
+    model = learner.model(opts)
+    # a square brighter by 40 grey levels (10 sigma) is foreground; noise alone is almost never
+    test = np.clip(base + rng.normal(0, 4.0, base.shape), 0, 255)
+    test[20:40, 30:50] += 40
+    mask, _ = foreground_mask(model, test.astype(np.uint8))
+    assert mask[20:40, 30:50].mean() > 0.99
+    outside = np.ones(mask.shape, bool)
+    outside[20:40, 30:50] = False
+    assert mask[outside].mean() < 0.02
+
+
+def test_gain_change_is_compensated_and_shadow_suppressed():
+    rng = np.random.default_rng(2)
+    base, frames = _frames(rng, noise=2.0)
+    learner = BackgroundLearner()
+    for f in frames:
+        learner.add(f)
+    model = learner.model(BackgroundOptions())
+    brighter = np.clip(base * 1.15, 0, 255).astype(np.uint8)  # auto exposure: +15 %
+    mask, gain = foreground_mask(model, brighter)
+    assert gain == pytest.approx(1.15, abs=0.02)
+    assert mask.mean() < 0.01
+    shadowed = base.copy()
+    shadowed[10:30, 10:40] *= 0.6  # a shadow: darker, same chromaticity
+    shadowed[40:55, 50:70] = (30, 160, 40)  # a green object: foreground
+    mask, _ = foreground_mask(model, shadowed.astype(np.uint8))
+    assert mask[10:30, 10:40].mean() < 0.05
+    assert mask[40:55, 50:70].mean() > 0.95
+    no_shadow = learner.model(BackgroundOptions(shadow_suppression=False))
+    mask2, _ = foreground_mask(no_shadow, shadowed.astype(np.uint8))
+    assert mask2[10:30, 10:40].mean() > 0.95
+
+
+def test_roi_mask_equals_full_mask_cropped():
+    rng = np.random.default_rng(3)
+    base, frames = _frames(rng)
+    learner = BackgroundLearner()
+    for f in frames:
+        learner.add(f)
+    model = learner.model()
+    test = base.copy()
+    test[15:35, 20:45] = (200, 40, 40)
+    img = test.astype(np.uint8)
+    full, _ = foreground_mask(model, img)
+    part, _ = foreground_mask(model, img, roi=(10, 5, 60, 50))
+    np.testing.assert_array_equal(part, full[5:50, 10:60])
+
+
+def test_blurred_edge_profile_and_gradient():
+    """A vertical step blurred at sigma 1.66 px: value 0.5 and slope 1/(sigma sqrt(2 pi)) on the edge."""
+    mask = np.zeros((40, 80), np.uint8)
+    mask[:, 40:] = 1  # edge between pixel centres 39 and 40, at x = 39.5
+    for factor in (1, 2):
+        level = blur_level(mask, factor=factor)
+        uv = np.array([[39.5, 20.0], [39.5 + 3 * level.sigma_px, 20.0]])
+        value, grad, inside = sample(level, uv)
+        assert inside.all()
+        assert value[0] == pytest.approx(0.5, abs=0.01)
+        slope = 1.0 / (effective_sigma(factor) * np.sqrt(2 * np.pi))
+        assert grad[0, 0] == pytest.approx(slope, rel=0.06)
+        assert abs(grad[0, 1]) < 1e-6
+        assert value[1] > 0.99
