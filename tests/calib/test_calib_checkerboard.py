@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import INTRINSICS_BOARD, RenderedView
+from calib_scenes import INTRINSICS_BOARD, RenderedView
 
 from armtrack.calib.checkerboard import Board, canonical_order, find_corners, parse_board
 from armtrack.errors import UserError

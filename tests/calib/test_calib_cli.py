@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from conftest import WEBCAM, PoseScene, RenderedView
+from calib_scenes import WEBCAM, PoseScene, RenderedView
 
 from armtrack.calib.pose import rotation_angle_deg
 from armtrack.cli.main import main
@@ -66,13 +66,15 @@ def test_intrinsics_keep_the_base_setup(
 ) -> None:
     out = tmp_path / "setup.toml"
     argv = ["calibrate", "intrinsics", "--images", str(image_dir / "view_*.png"), "--board", "9x6"]
-    rc, text, err = _run([*argv, "--square", "0.03", "--every", "2", "--setup", str(paper_setup), "--out", str(out)], capsys)
+    rc, text, err = _run(
+        [*argv, "--square", "0.03", "--every", "2", "--setup", str(paper_setup), "--out", str(out)], capsys
+    )
     assert rc == 0, err
     assert "found in 6 of 6" in text
     base, new = load_setup(paper_setup), load_setup(out)
     assert new.arm == base.arm and new.start is not None and new.start.frame == 12
     np.testing.assert_allclose(new.camera.position, base.camera.position)
-    np.testing.assert_allclose(new.camera.world2cam, base.camera.world2cam)
+    np.testing.assert_allclose(new.camera.world2cam, base.camera.world2cam, atol=1e-12)
     assert abs(new.camera.fx / WEBCAM.fx - 1) < 0.01  # measured 0.1 % from 6 views
 
 
@@ -102,7 +104,16 @@ def test_pose_from_a_board_image(
     cv2.imwrite(str(image), scene.image)
     out, drawn = tmp_path / "posed.toml", tmp_path / "check.png"
     argv = ["calibrate", "pose", "--board-image", str(image), "--board", "9x6", "--square", "0.04"]
-    argv += ["--board-origin", "0.30,0.16,-0.30", "--setup", str(paper_setup), "--out", str(out), "--draw", str(drawn)]
+    argv += [
+        "--board-origin",
+        "0.30,0.16,-0.30",
+        "--setup",
+        str(paper_setup),
+        "--out",
+        str(out),
+        "--draw",
+        str(drawn),
+    ]
     rc, text, err = _run(argv, capsys)
     assert rc == 0, err
     assert "distance 1.30" in text and "the shoulder appears at pixel (3" in text
@@ -113,7 +124,9 @@ def test_pose_from_a_board_image(
     assert cv2.imread(str(drawn)).shape == (480, 640, 3)
 
 
-def test_guided_pose_from_answers(paper_setup: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_guided_pose_from_answers(
+    paper_setup: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "guided.toml"
     argv = ["calibrate", "pose", "--guided", "--answers", "1.3,0.65,0,30,0", "--setup", str(paper_setup)]
     rc, text, err = _run([*argv, "--out", str(out)], capsys)
@@ -136,7 +149,9 @@ def test_guided_pose_from_stdin(
     assert "paper's intrinsics" in text
     cam = load_setup(out).camera
     np.testing.assert_allclose(cam.position, [1.0, 0.0, 0.5])
-    np.testing.assert_allclose(cam.optical_axis_world, -cam.position / np.linalg.norm(cam.position), atol=1e-12)
+    np.testing.assert_allclose(
+        cam.optical_axis_world, -cam.position / np.linalg.norm(cam.position), atol=1e-12
+    )
 
 
 @pytest.fixture(scope="module")
@@ -149,51 +164,48 @@ def blank_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 BAD_CASES = {
-    "no board": (["intrinsics", "--images", "{blank}", "--board", "9x6", "--square", "0.03"], "no 9x6 checkerboard"),
-    "missing folder": (["intrinsics", "--images", "{tmp}/nope", "--board", "9x6", "--square", "0.03"], "neither"),
-    "empty glob": (["intrinsics", "--images", "{tmp}/*.png", "--board", "9x6", "--square", "0.03"], "no image files"),
-    "bad board": (["intrinsics", "--images", "{images}", "--board", "9by6", "--square", "0.03"], "COLSxROWS"),
-    "square in mm": (["intrinsics", "--images", "{images}", "--board", "9x6", "--square", "30"], "metres"),
-    "missing video": (["intrinsics", "--video", "{tmp}/v.mp4", "--board", "9x6", "--square", "0.03"], "not found"),
+    "no board": ("intrinsics --images {blank} --board 9x6 --square 0.03", "no 9x6 checkerboard"),
+    "missing folder": ("intrinsics --images {tmp}/nope --board 9x6 --square 0.03", "neither"),
+    "empty glob": ("intrinsics --images {tmp}/*.png --board 9x6 --square 0.03", "no image files"),
+    "bad board": ("intrinsics --images {images} --board 9by6 --square 0.03", "COLSxROWS"),
+    "square in mm": ("intrinsics --images {images} --board 9x6 --square 30", "metres"),
+    "missing video": ("intrinsics --video {tmp}/v.mp4 --board 9x6 --square 0.03", "not found"),
     "missing base": (
-        ["intrinsics", "--images", "{images}", "--board", "9x6", "--square", "0.03", "--setup", "{tmp}/x.toml"],
+        "intrinsics --images {images} --board 9x6 --square 0.03 --setup {tmp}/x.toml",
         "setup file not found",
     ),
     "wrong size": (
-        ["pose", "--board-image", "{blank}/b0.png", "--board", "9x6", "--square", "0.04", "--board-origin", "0,0,0",
-         "--setup", "{setup}"],
+        "pose --board-image {blank}/b0.png --board 9x6 --square 0.04 --board-origin 0,0,0 --setup {setup}",
         "320x240 px but",
     ),
     "no board in pose image": (
-        ["pose", "--board-image", "{images}/view_00.png", "--board", "7x5", "--square", "0.04",
-         "--board-origin", "0,0,0", "--setup", "{setup}"],
+        "pose --board-image {images}/view_00.png --board 7x5 --square 0.04 --board-origin 0,0,0 "
+        "--setup {setup}",
         "no 7x5 checkerboard found",
     ),
     "missing pose image": (
-        ["pose", "--board-image", "{tmp}/x.png", "--board", "9x6", "--square", "0.04", "--board-origin", "0,0,0",
-         "--setup", "{setup}"],
+        "pose --board-image {tmp}/x.png --board 9x6 --square 0.04 --board-origin 0,0,0 --setup {setup}",
         "not found",
     ),
     "bad origin": (
-        ["pose", "--board-image", "{images}/view_00.png", "--board", "9x6", "--square", "0.04",
-         "--board-origin", "0.3,0.1", "--setup", "{setup}"],
+        "pose --board-image {images}/view_00.png --board 9x6 --square 0.04 --board-origin 0.3,0.1 "
+        "--setup {setup}",
         "three numbers",
     ),
     "skewed axes": (
-        ["pose", "--board-image", "{images}/view_00.png", "--board", "9x6", "--square", "0.04",
-         "--board-origin", "0,0,0", "--board-x", "1,0,0", "--board-y", "1,1,0", "--setup", "{setup}"],
+        "pose --board-image {images}/view_00.png --board 9x6 --square 0.04 --board-origin 0,0,0 "
+        "--board-x 1,0,0 --board-y 1,1,0 --setup {setup}",
         "perpendicular",
     ),
     "no setup": (
-        ["pose", "--board-image", "{images}/view_00.png", "--board", "9x6", "--square", "0.04",
-         "--board-origin", "0,0,0"],
+        "pose --board-image {images}/view_00.png --board 9x6 --square 0.04 --board-origin 0,0,0",
         "needs --setup",
     ),
     "no origin": (
-        ["pose", "--board-image", "{images}/view_00.png", "--board", "9x6", "--square", "0.04", "--setup", "{setup}"],
+        "pose --board-image {images}/view_00.png --board 9x6 --square 0.04 --setup {setup}",
         "needs --board-origin",
     ),
-    "bad answer": (["pose", "--guided", "--answers", "1.3,up"], "not a number: 'up'"),
+    "bad answer": ("pose --guided --answers 1.3,up", "not a number: 'up'"),
 }
 
 
@@ -208,7 +220,7 @@ def test_bad_input_is_one_line_exit_2(
 ) -> None:
     args, message = BAD_CASES[case]
     names = {"images": image_dir, "blank": blank_dir, "setup": paper_setup, "tmp": tmp_path}
-    argv = ["calibrate", *[a.format(**names) for a in args], "--out", str(tmp_path / "out.toml")]
+    argv = ["calibrate", *[a.format(**names) for a in args.split()], "--out", str(tmp_path / "out.toml")]
     rc, _text, err = _run(argv, capsys)
     assert rc == 2
     lines = err.strip().splitlines()

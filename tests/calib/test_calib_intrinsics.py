@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import INTRINSICS_BOARD, WEBCAM, RenderedView
+from calib_scenes import INTRINSICS_BOARD, WEBCAM, RenderedView
 
 from armtrack.calib.checkerboard import find_corners
 from armtrack.calib.intrinsics import (

@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import POSE_BOARD, TABLE_PLACEMENT, PoseScene
+from calib_scenes import POSE_BOARD, TABLE_PLACEMENT, PoseScene
 
 from armtrack.calib.checkerboard import canonical_order, find_corners
-from armtrack.calib.pose import TABLE_X_WORLD, TABLE_Y_WORLD, BoardPlacement, pose_from_board, rotation_angle_deg
+from armtrack.calib.pose import (
+    TABLE_X_WORLD,
+    TABLE_Y_WORLD,
+    BoardPlacement,
+    pose_from_board,
+    rotation_angle_deg,
+)
 from armtrack.io.setup import paper_camera
 
 
@@ -28,7 +34,9 @@ def test_exact_corners_give_the_exact_pose() -> None:
 
 
 @pytest.mark.parametrize("name", ["paper", "turned"])
-def test_rendered_board_gives_camera_within_a_centimetre(pose_scenes: dict[str, PoseScene], name: str) -> None:
+def test_rendered_board_gives_camera_within_a_centimetre(
+    pose_scenes: dict[str, PoseScene], name: str
+) -> None:
     scene = pose_scenes[name]
     uv = find_corners(scene.image, POSE_BOARD)
     assert uv is not None

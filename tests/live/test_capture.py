@@ -170,7 +170,9 @@ def test_camera_that_hangs_is_taken_as_gone(monkeypatch: pytest.MonkeyPatch) -> 
         t0 = time.monotonic()
         assert cap.read() is None
         waited = time.monotonic() - t0
-        assert cap.error is not None and cap.error.startswith("camera 0 stopped delivering frames (none for 0.")
+        assert cap.error is not None and cap.error.startswith(
+            "camera 0 stopped delivering frames (none for 0."
+        )
         assert 0.2 < waited < 1.0
     finally:
         release.set()

@@ -59,7 +59,9 @@ def test_udp_json_unknowns_are_null(
     sink.close()
     lost, partial = (json.loads(d) for d in _drain(listener, 2))
     assert lost["status"] == "lost" and lost["reason"] == "outline left the foreground"
-    assert [lost[k] for k in ("hand", "elbow", "wrist", "angles", "velocities", "hand_std", "nis")] == [None] * 7
+    assert [lost[k] for k in ("hand", "elbow", "wrist", "angles", "velocities", "hand_std", "nis")] == [
+        None
+    ] * 7
     assert partial["hand_std"] == [0.01, None, None]
     assert b"NaN" not in json_line(nan_std) and b"Infinity" not in json_line(nan_std)
 

@@ -10,6 +10,7 @@ import pytest
 from armtrack.geometry.arm import ArmShape
 from armtrack.geometry.camera import Camera
 from armtrack.tracking.result import FrameResult
+from armtrack.viz import display as display_mod
 from armtrack.viz.display import (
     HAND_MARK_BGR,
     OUTLINE_BGR,
@@ -32,7 +33,9 @@ def _black() -> np.ndarray:
     return np.zeros((480, 640, 3), np.uint8)
 
 
-def test_layout_size_matches_composed_view(camera: Camera, arm: ArmShape, tracking_result: FrameResult) -> None:
+def test_layout_size_matches_composed_view(
+    camera: Camera, arm: ArmShape, tracking_result: FrameResult
+) -> None:
     out = compose(_black(), tracking_result, camera, arm, fps=30.0)
     lay = layout_for(480, 640)
     assert out.shape == (lay.height, lay.width, 3) == (516, 1200, 3)
@@ -62,7 +65,9 @@ def test_samples_and_hand_marker_at_their_pixels(
     assert _close(patch, HAND_MARK_BGR, tol=5).all()
 
 
-def test_scaled_frame_keeps_overlay_registered(camera: Camera, arm: ArmShape, tracking_result: FrameResult) -> None:
+def test_scaled_frame_keeps_overlay_registered(
+    camera: Camera, arm: ArmShape, tracking_result: FrameResult
+) -> None:
     big_camera = camera.scaled(2.0)
     big = dataclasses.replace(
         tracking_result,
@@ -146,7 +151,7 @@ def test_view3d_draws_arm_and_hand_where_projected(
     vcam = view_camera(arm, vw, vh)
     # The forearm's middle, well inside the thick line
     mid = 0.5 * (tracking_result.elbow_world + tracking_result.wrist_world)
-    (u, v), _ = vcam.project(mid[None])[0][0], None
+    u, v = vcam.project(mid[None])[0][0]
     assert _close(view[int(round(v)), int(round(u))], ARM_BGR, tol=10)
     # The hand segment's middle
     hmid = 0.5 * (tracking_result.wrist_world + tracking_result.hand_world)
@@ -163,7 +168,9 @@ def test_left_arm_view_is_mirrored(camera: Camera, tracking_result: FrameResult)
     assert right.position[1] == pytest.approx(-left.position[1])
 
 
-def test_composed_view_draws_once_per_frame(camera: Camera, arm: ArmShape, tracking_result: FrameResult) -> None:
+def test_composed_view_draws_once_per_frame(
+    camera: Camera, arm: ArmShape, tracking_result: FrameResult
+) -> None:
     view = ComposedView(camera, arm, style=DisplayStyle())
     frame = _black()
     first = view.get(frame, tracking_result)
@@ -173,3 +180,15 @@ def test_composed_view_draws_once_per_frame(camera: Camera, arm: ArmShape, track
     second = view.get(frame, other)
     assert second is not first and view.renders == 2
     assert view.fps is not None and view.fps > 0
+
+
+def test_composed_view_frame_rate(
+    monkeypatch: pytest.MonkeyPatch, camera: Camera, arm: ArmShape, tracking_result: FrameResult
+) -> None:
+    clock = iter(np.arange(100) * 0.05)  # a frame every 50 ms
+    monkeypatch.setattr(display_mod.time, "monotonic", lambda: float(next(clock)))
+    view = ComposedView(camera, arm, rate_window=10)
+    frame = _black()
+    for i in range(15):
+        view.get(frame, dataclasses.replace(tracking_result, frame=i))
+    assert view.fps == pytest.approx(20.0)

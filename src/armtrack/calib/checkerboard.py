@@ -156,9 +156,17 @@ def _square_means(gray: NDArray[np.uint8], uv_px: FloatArray, board: Board) -> t
     even = ((col + row) % 2 == 0).ravel()
     pts = centres.reshape(-1, 2).astype(np.float32)
     blurred = cv2.blur(gray, (3, 3))
-    values = cv2.remap(
-        blurred, pts[:, None, 0].copy(), pts[:, None, 1].copy(), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
-    ).ravel().astype(np.float64)
+    values = (
+        cv2.remap(
+            blurred,
+            pts[:, None, 0].copy(),
+            pts[:, None, 1].copy(),
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
+        .ravel()
+        .astype(np.float64)
+    )
     return float(values[even].mean()), float(values[~even].mean()) if (~even).any() else float("nan")
 
 

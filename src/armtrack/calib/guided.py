@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import TextIO
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from armtrack.errors import UserError
 from armtrack.geometry.camera import world2cam_from_look_at
@@ -51,7 +51,7 @@ class GuidedAnswers:
 
 
 def pose_from_answers(
-    answers: GuidedAnswers, *, shoulder_world: FloatArray = (0.0, 0.0, 0.0)
+    answers: GuidedAnswers, *, shoulder_world: ArrayLike = (0.0, 0.0, 0.0)
 ) -> tuple[FloatArray, FloatArray]:
     """World-to-camera rotation and camera position from measured placement.
 
@@ -73,7 +73,9 @@ def pose_from_answers(
             raise UserError("the camera must be at least 5 cm from the shoulder to point at it")
         offset = shoulder - position
         if np.linalg.norm(offset[:2]) < 1e-6:
-            raise UserError("a camera straight above or below the shoulder cannot point at it level; give a tilt")
+            raise UserError(
+                "a camera straight above or below the shoulder cannot point at it level; give the tilt"
+            )
         return world2cam_from_look_at(position, shoulder), position
     if abs(answers.tilt_deg) > MAX_TILT_DEG:
         raise UserError(f"the tilt must be within +-{MAX_TILT_DEG:g} deg of level, got {answers.tilt_deg:g}")
@@ -91,11 +93,15 @@ class _Question:
 
 
 _QUESTIONS = (
-    _Question("distance_m", "Horizontal distance from the shoulder to the camera, along the way the person faces", "m"),
+    _Question(
+        "distance_m", "Horizontal distance from the shoulder to the camera, the way the person faces", "m"
+    ),
     _Question("height_m", "Height of the camera above the shoulder (negative if below)", "m"),
     _Question("sideways_m", "Sideways offset of the camera (+ to the person's left, - to the right)", "m"),
-    _Question("tilt_deg", "Downward tilt of the camera below level, or 'look' to point it at the shoulder", "deg"),
-    _Question("pan_deg", "Pan of the camera (+ turned toward the person's right, seen from above CCW)", "deg"),
+    _Question(
+        "tilt_deg", "Downward tilt of the camera below level, or 'look' to aim it at the shoulder", "deg"
+    ),
+    _Question("pan_deg", "Pan of the camera (+ turned toward the person's right: CCW from above)", "deg"),
 )
 
 
@@ -205,7 +211,9 @@ def stream_reader(stream: TextIO) -> Callable[[], str | None]:
     return read
 
 
-def defaults_from_position(position: FloatArray, *, shoulder_world: FloatArray = (0.0, 0.0, 0.0)) -> GuidedAnswers:
+def defaults_from_position(
+    position: ArrayLike, *, shoulder_world: ArrayLike = (0.0, 0.0, 0.0)
+) -> GuidedAnswers:
     """Defaults for :func:`ask_guided` from a camera position (looking at the shoulder)."""
     rel = np.asarray(position, dtype=float) - np.asarray(shoulder_world, dtype=float)
     return GuidedAnswers(

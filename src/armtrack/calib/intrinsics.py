@@ -76,7 +76,8 @@ def list_images(spec: str) -> list[Path]:
     if path.is_dir():
         files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
         if not files:
-            raise UserError(f"--images: no image files ({', '.join(IMAGE_SUFFIXES[:3])}, ...) in folder {spec}")
+            kinds = ", ".join(IMAGE_SUFFIXES[:3])
+            raise UserError(f"--images: no image files ({kinds}, ...) in folder {spec}")
         return files
     matches = sorted(Path(p) for p in glob.glob(spec) if Path(p).suffix.lower() in IMAGE_SUFFIXES)
     if not matches:
@@ -92,7 +93,7 @@ def iter_image_frames(files: Sequence[Path], *, every: int = 1) -> Iterator[tupl
         img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
         if img is None:
             raise UserError(f"{path}: not an image OpenCV can read")
-        yield path.name, img
+        yield path.name, to_gray(img)
 
 
 def iter_video_frames(path: str | Path, *, every: int = 1) -> Iterator[tuple[str, NDArray[np.uint8]]]:
@@ -156,7 +157,9 @@ def detect_views(
         if size is None:
             size = this
         elif this != size:
-            raise UserError(f"{name}: image size {this[0]}x{this[1]} differs from the first, {size[0]}x{size[1]}")
+            raise UserError(
+                f"{name}: image size {this[0]}x{this[1]} differs from the first image's, {size[0]}x{size[1]}"
+            )
         uv = find_corners(gray, board)
         if uv is not None:
             views.append(View(name, uv))
@@ -217,7 +220,13 @@ def calibrate_intrinsics(
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
     try:
         rms, k, dist, rvecs, tvecs, std_in, _std_ex, per_view = cv2.calibrateCameraExtended(
-            object_points, image_points, (width, height), None, None, flags=flags, criteria=criteria
+            object_points,
+            image_points,
+            (width, height),
+            np.eye(3),  # initial guesses, unused without CALIB_USE_INTRINSIC_GUESS
+            np.zeros(5),
+            flags=flags,
+            criteria=criteria,
         )
     except cv2.error as exc:
         raise UserError(f"OpenCV calibration failed: {exc.msg.strip()}") from None

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from armtrack.calib.checkerboard import Board
 from armtrack.geometry.camera import Camera
@@ -64,7 +64,10 @@ class BoardPlacement:
         bx, by = bx / nx, by / ny
         skew = abs(90.0 - np.degrees(np.arccos(np.clip(bx @ by, -1.0, 1.0))))
         if skew > MAX_AXIS_SKEW_DEG:
-            raise ValueError(f"the board's x and y axes must be perpendicular, they are {90 - skew:.1f} deg apart")
+            angle = 90.0 - skew
+            raise ValueError(
+                f"the board's x and y axes must be perpendicular, they are {angle:.1f} deg apart"
+            )
         by = by - (by @ bx) * bx
         by /= np.linalg.norm(by)
         object.__setattr__(self, "origin_world", origin)
@@ -108,7 +111,12 @@ class PoseResult:
 
 
 def pose_from_board(
-    camera: Camera, uv_px: FloatArray, board: Board, placement: BoardPlacement, *, shoulder_world: FloatArray = (0, 0, 0)
+    camera: Camera,
+    uv_px: FloatArray,
+    board: Board,
+    placement: BoardPlacement,
+    *,
+    shoulder_world: ArrayLike = (0.0, 0.0, 0.0),
 ) -> PoseResult:
     """Solve the camera's world pose from one view of a board at a known place.
 
@@ -133,10 +141,12 @@ def pose_from_board(
     obj = board.pts_board
     # IPPE is made for planar targets (no 4-fold pose flip of the general solvers); then
     # Levenberg-Marquardt polishes the reprojection error over all corners.
-    ok, rvec, tvec = cv2.solvePnP(obj, uv.reshape(-1, 1, 2), camera.matrix, camera.distortion, flags=cv2.SOLVEPNP_IPPE)
+    img = uv.reshape(-1, 1, 2)
+    k, dist = camera.matrix, camera.distortion
+    ok, rvec, tvec = cv2.solvePnP(obj, img, k, dist, flags=cv2.SOLVEPNP_IPPE)
     if not ok:
         raise ValueError("solvePnP found no pose for the board")
-    rvec, tvec = cv2.solvePnPRefineLM(obj, uv.reshape(-1, 1, 2), camera.matrix, camera.distortion, rvec, tvec)
+    rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, dist, rvec, tvec)
     board2cam = cv2.Rodrigues(rvec)[0]
     board_origin_cam = np.asarray(tvec, dtype=float).reshape(3)
     # X_cam = board2cam @ X_board + t and X_board = board2world.T @ (X_world - origin), so

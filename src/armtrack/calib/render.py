@@ -84,15 +84,15 @@ class BoardRenderer:
         rot = np.asarray(board2cam, dtype=float)
         origin = np.asarray(board_origin_cam, dtype=float)
         rays = self._rays_cam
-        normal = rot[:, 2]
-        denom = rays @ normal
+        # A ray X = lam * d meets the plane n . (X - origin) = 0 at lam = (n . origin) / (n . d);
+        # the board coordinates of the hit are its projections on the board's x and y axes.
+        along_n = rays @ rot[:, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            lam = (origin @ normal) / denom
+            lam = (origin @ rot[:, 2]) / along_n
         hit = np.isfinite(lam) & (lam > 0)
-        pts_board = (lam[:, None] * rays - origin) @ rot  # (rot.T @ (X - origin)) for each row
         sq = self.board.square_m
-        bx = pts_board[:, 0] / sq
-        by = pts_board[:, 1] / sq
+        bx = (lam * (rays @ rot[:, 0]) - origin @ rot[:, 0]) / sq
+        by = (lam * (rays @ rot[:, 1]) - origin @ rot[:, 1]) / sq
         # Squares span [-1, cols] x [-1, rows] in square units; index 0 is the corner square.
         ix = np.floor(bx).astype(np.int64) + 1
         iy = np.floor(by).astype(np.int64) + 1
@@ -101,7 +101,7 @@ class BoardRenderer:
         on_board = (
             hit & (bx >= -1 - m) & (bx <= self.board.cols + m) & (by >= -1 - m) & (by <= self.board.rows + m)
         )
-        grey = np.full(len(rays), BACKGROUND)
+        grey = np.full(len(rays), BACKGROUND, dtype=np.float32)
         grey[on_board] = WHITE
         black = on_squares & ((ix + iy) % 2 == 0)
         grey[black] = BLACK

@@ -47,8 +47,20 @@ from armtrack.io.setup import Setup, load_setup, paper_camera, save_setup
 VIDEO_EVERY = 15
 
 
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows defaults, but not the empty ones (None, False) whose meaning the help text gives."""
+
+    def __init__(self, prog: str) -> None:
+        super().__init__(prog, max_help_position=36)
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def _formatter(prog: str) -> argparse.HelpFormatter:
-    return argparse.ArgumentDefaultsHelpFormatter(prog, max_help_position=36)
+    return _Formatter(prog)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -70,8 +82,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         formatter_class=_formatter,
     )
     src = pi.add_mutually_exclusive_group(required=True)
-    src.add_argument("--images", metavar="DIR_OR_GLOB", help="folder of images or a glob such as 'calib/*.png'")
-    src.add_argument("--video", metavar="FILE", help="video file of the board moved about in front of the camera")
+    src.add_argument(
+        "--images", metavar="DIR_OR_GLOB", help="folder of images or a glob such as 'calib/*.png'"
+    )
+    src.add_argument(
+        "--video", metavar="FILE", help="video file of the board moved about in front of the camera"
+    )
     _board_args(pi)
     pi.add_argument(
         "--every",
@@ -80,8 +96,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="N",
         help=f"use every N-th image or frame (default: {VIDEO_EVERY} for a video, 1 for images)",
     )
-    pi.add_argument("--max-views", type=int, default=40, metavar="N", help="most views given to the calibration")
-    pi.add_argument("--fix-k3", action="store_true", help="hold k3 at 0 (steadier for narrow lenses or few views)")
+    pi.add_argument(
+        "--max-views", type=int, default=40, metavar="N", help="most views given to the calibration"
+    )
+    pi.add_argument(
+        "--fix-k3", action="store_true", help="hold k3 at 0 (steadier for narrow lenses or few views)"
+    )
     pi.add_argument(
         "--setup",
         metavar="BASE.toml",
@@ -98,10 +118,20 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         formatter_class=_formatter,
     )
     mode = pp.add_mutually_exclusive_group(required=True)
-    mode.add_argument("--board-image", metavar="IMG", help="image of a checkerboard lying at a measured place")
+    mode.add_argument(
+        "--board-image", metavar="IMG", help="image of a checkerboard lying at a measured place"
+    )
     mode.add_argument("--guided", action="store_true", help="enter measured distances and angles instead")
-    pp.add_argument("--board", default=None, metavar="COLSxROWS", help="inner corners of the board (--board-image)")
-    pp.add_argument("--square", type=float, default=None, metavar="METRES", help="side of a square (--board-image)")
+    pp.add_argument(
+        "--board", default=None, metavar="COLSxROWS", help="inner corners of the board (--board-image)"
+    )
+    pp.add_argument(
+        "--square",
+        type=float,
+        default=None,
+        metavar="METRES",
+        help="side of a square, metres (--board-image)",
+    )
     pp.add_argument(
         "--board-origin",
         metavar="X,Y,Z",
@@ -128,7 +158,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "pan (deg); an empty field keeps the default",
     )
     pp.add_argument(
-        "--draw", metavar="PNG", help="write the board image with found corners (green) and reprojection (red)"
+        "--draw",
+        metavar="PNG",
+        help="write the board image with found corners (green) and reprojection (red)",
     )
     pp.add_argument(
         "--setup",
@@ -136,12 +168,16 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="setup with the camera's intrinsics (required with --board-image; with --guided the paper's "
         "intrinsics and a default arm are used without it)",
     )
-    pp.add_argument("--out", required=True, metavar="OUT.toml", help="setup file to write (may equal --setup)")
+    pp.add_argument(
+        "--out", required=True, metavar="OUT.toml", help="setup file to write (may equal --setup)"
+    )
     pp.set_defaults(func=run_pose)
 
 
 def _board_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--board", required=True, metavar="COLSxROWS", help="inner corners, e.g. 9x6 for 10x7 squares")
+    p.add_argument(
+        "--board", required=True, metavar="COLSxROWS", help="inner corners, e.g. 9x6 for 10x7 squares"
+    )
     p.add_argument("--square", type=float, required=True, metavar="METRES", help="side of a square, metres")
 
 
@@ -161,7 +197,9 @@ def _positive_int(value: int | None, option: str) -> None:
         raise UserError(f"{option} must be at least 1, got {value}")
 
 
-def _with_camera_pose(intrinsics: Camera, world2cam: np.ndarray, position: np.ndarray, fps: float | None) -> Camera:
+def _with_camera_pose(
+    intrinsics: Camera, world2cam: np.ndarray, position: np.ndarray, fps: float | None
+) -> Camera:
     return Camera(
         intrinsics.width,
         intrinsics.height,
@@ -230,9 +268,16 @@ def run_intrinsics(args: argparse.Namespace) -> int:
     print(f"  fx = {cam.fx:.2f} +- {std[0]:.2f} px   fy = {cam.fy:.2f} +- {std[1]:.2f} px")
     print(f"  cx = {cam.cx:.2f} +- {std[2]:.2f} px   cy = {cam.cy:.2f} +- {std[3]:.2f} px")
     print("  distortion (k1 k2 p1 p2 k3) = " + " ".join(f"{v:.5f}" for v in cam.distortion[:5]))
-    print(f"  corners cover {result.coverage * 100:.0f} % of the image (views near its edges pin the distortion)")
+    print(
+        f"  corners cover {result.coverage * 100:.0f} % of the image "
+        "(views near its edges and corners pin the distortion)"
+    )
     if result.rms_px > 1.0:
         print("warning: RMS error above 1 px: check --board and --square, and use sharp, well-lit views")
+    if len(used) < 8:
+        print(
+            f"note: {len(used)} views; 10-20 views, tilted and spread over the image, give steadier results"
+        )
     if base is not None:
         b = base.camera
         camera = _with_camera_pose(cam, b.world2cam, b.position, b.fps if b.fps is not None else fps)
@@ -250,7 +295,10 @@ def run_intrinsics(args: argparse.Namespace) -> int:
     print(f"wrote {out} ({kept})")
     if args.yaml:
         write_opencv_yaml(cam, args.yaml, rms_px=result.rms_px)
-        print(f"wrote {args.yaml} (OpenCV FileStorage; a setup can use it as intrinsics = \"{Path(args.yaml).name}\")")
+        print(
+            f"wrote {args.yaml} (OpenCV FileStorage; a setup can use it as "
+            f'intrinsics = "{Path(args.yaml).name}")'
+        )
     return 0
 
 
@@ -259,11 +307,17 @@ def run_pose(args: argparse.Namespace) -> int:
     out = _check_out(args.out)
     if args.guided:
         return _run_guided(args, out)
-    for option, value in (("--board", args.board), ("--square", args.square), ("--board-origin", args.board_origin)):
+    for option, value in (
+        ("--board", args.board),
+        ("--square", args.square),
+        ("--board-origin", args.board_origin),
+    ):
         if value is None:
             raise UserError(f"--board-image needs {option}")
     if not args.setup:
-        raise UserError("--board-image needs --setup with the camera's intrinsics (armtrack calibrate intrinsics)")
+        raise UserError(
+            "--board-image needs --setup with the camera's intrinsics (armtrack calibrate intrinsics)"
+        )
     board = parse_board(args.board, args.square)
     try:
         placement = BoardPlacement(
@@ -295,15 +349,22 @@ def run_pose(args: argparse.Namespace) -> int:
     result = pose_from_board(cam, uv, board, placement, shoulder_world=base.arm.shoulder_world)
     if not certain:
         print(
-            f"warning: a {board} board looks the same turned 180 deg (cols + rows is even); the corner taken as "
+            f"warning: a {board} board looks the same turned 180 deg (cols + rows is even); "
+            "the corner taken as "
             "first may be the opposite one. Prefer a board such as 9x6."
         )
     solved = result.camera
-    print(f"board {board} found in {image_path}: RMS reprojection {result.rms_px:.3f} px (max {result.max_px:.3f})")
+    print(
+        f"board {board} found in {image_path}: "
+        f"RMS reprojection {result.rms_px:.3f} px (max {result.max_px:.3f})"
+    )
     _print_pose(solved, base.arm.shoulder_world)
     print(f"  camera to board centre {result.board_distance_m:.3f} m")
     if result.rms_px > 1.0:
-        print("warning: reprojection above 1 px: check the intrinsics, --board, --square and the board lies flat")
+        print(
+            "warning: reprojection above 1 px: check the intrinsics, --board and --square, "
+            "and that the board lies flat"
+        )
     if args.draw:
         _draw(image, uv, solved, placement, board, base.arm.shoulder_world, args.draw)
         print(f"wrote {args.draw}")
@@ -345,7 +406,9 @@ def _draw(
         cv2.circle(canvas, (int(round(x)), int(round(y))), 4, (0, 200, 0), 1, cv2.LINE_AA)
         cv2.drawMarker(canvas, (int(round(xh)), int(round(yh))), (0, 0, 255), cv2.MARKER_CROSS, 6, 1)
     first = uv[0]
-    cv2.putText(canvas, "1st", (int(first[0]) + 5, int(first[1]) - 5), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 200, 0))
+    cv2.putText(
+        canvas, "1st", (int(first[0]) + 5, int(first[1]) - 5), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 200, 0)
+    )
     axes = shoulder_world + np.vstack([np.zeros(3), 0.15 * np.eye(3)])
     ax_uv, ok = camera.project(axes)
     if ok.all() and np.all(np.isfinite(ax_uv)):
@@ -364,7 +427,9 @@ def _run_guided(args: argparse.Namespace, out: Path) -> int:
     else:
         paper = paper_camera()
         base = Setup(camera=paper, arm=ArmShape(), start=None)
-        defaults = GuidedAnswers(distance_m=round(float(paper.position[0]), 3), height_m=round(float(paper.position[2]), 3))
+        defaults = GuidedAnswers(
+            distance_m=round(float(paper.position[0]), 3), height_m=round(float(paper.position[2]), 3)
+        )
         print(
             "no --setup: using the paper's intrinsics (640x480, 65 deg wide) and a default arm; "
             "calibrate yours with `armtrack calibrate intrinsics`"

@@ -19,14 +19,22 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (created if missing)")
-    p.add_argument("--motion", choices=("reach", "repeat", "wave", "mocap"), default="reach",
-                   help="reach: minimum-jerk reaches between random targets; repeat: moves between 4 marks "
-                   "with 1 s holds (truth has a mark column); wave: waving; mocap: a BVH clip (--bvh)")
+    p.add_argument(
+        "--motion",
+        choices=("reach", "repeat", "wave", "mocap"),
+        default="reach",
+        help="reach: minimum-jerk reaches between random targets; repeat: moves between 4 marks "
+        "with 1 s holds (truth has a mark column); wave: waving; mocap: a BVH clip (--bvh)",
+    )
     p.add_argument("--bvh", metavar="FILE", help="BVH clip for --motion mocap (CMU skeleton or CC rig)")
     p.add_argument("--start-time", type=float, default=0.0, help="seconds into the BVH clip to start at")
     p.add_argument("--seconds", type=float, default=10.0, help="duration of the motion after the hold, s")
-    p.add_argument("--speed", type=float, default=1.0,
-                   help="time scale of the motion; 1/3 is the paper's slow pace (3x longer)")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="time scale of the motion; 1/3 is the paper's slow pace (3x longer)",
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed: the same seed gives the same frames")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate, frames/s")
     p.add_argument("--width", type=int, default=640, help="image width, pixels")
@@ -35,23 +43,51 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--camera-distance", type=float, default=1.3, help="camera to shoulder distance, m")
     p.add_argument("--camera-tilt", type=float, default=30.0, help="camera looks down by this, degrees")
     p.add_argument("--hfov", type=float, default=65.0, help="horizontal field of view, degrees")
-    p.add_argument("--camera-azimuth", type=float, default=0.0,
-                   help="camera swung about the vertical through the shoulder, degrees (0 = in front)")
+    p.add_argument(
+        "--camera-azimuth",
+        type=float,
+        default=0.0,
+        help="camera swung about the vertical through the shoulder, degrees (0 = in front)",
+    )
     p.add_argument("--background-frames", type=int, default=40, help="frames of the empty room first")
     p.add_argument("--hold", type=float, default=1.0, help="seconds the person holds the start pose")
     p.add_argument("--no-shadows", action="store_true", help="no cast shadows")
     p.add_argument("--noise", type=float, default=2.0, help="sensor noise std, grey levels")
     p.add_argument("--flicker", type=float, default=0.01, help="frame-to-frame gain std (0.01 = 1%%)")
-    p.add_argument("--motion-blur", type=int, default=0, metavar="N",
-                   help="average N sub-frames over half the frame interval (0 = off)")
-    p.add_argument("--jpeg", type=int, default=None, metavar="QUALITY",
-                   help="JPEG-compress every frame at this quality, 1..100 (default: off)")
-    p.add_argument("--wrist-bend", type=float, default=12.0,
-                   help="largest wrist flexion, degrees (0 keeps the hand on the forearm axis)")
-    p.add_argument("--cut-at", type=float, default=None, metavar="SECONDS",
-                   help="seconds after the hold at which the arm jumps to another pose (default: none)")
-    p.add_argument("--leave-at", type=float, default=None, metavar="SECONDS",
-                   help="seconds after the hold at which the arm leaves the view for about 1 s (default: none)")
+    p.add_argument(
+        "--motion-blur",
+        type=int,
+        default=0,
+        metavar="N",
+        help="average N sub-frames over half the frame interval (0 = off)",
+    )
+    p.add_argument(
+        "--jpeg",
+        type=int,
+        default=None,
+        metavar="QUALITY",
+        help="JPEG-compress every frame at this quality, 1..100 (default: off)",
+    )
+    p.add_argument(
+        "--wrist-bend",
+        type=float,
+        default=12.0,
+        help="largest wrist flexion, degrees (0 keeps the hand on the forearm axis)",
+    )
+    p.add_argument(
+        "--cut-at",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="seconds after the hold at which the arm jumps to another pose (default: none)",
+    )
+    p.add_argument(
+        "--leave-at",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="seconds after the hold at which the arm leaves the view for about 1 s (default: none)",
+    )
     p.add_argument("--no-frames", action="store_true", help="do not write frames/*.png")
     p.add_argument("--no-video", action="store_true", help="do not write video.mp4")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -89,10 +125,13 @@ def run(args: argparse.Namespace) -> int:
     )
     t0 = time.perf_counter()
     seq = make_sequence(opts)
-    out = write_sequence(seq, Path(args.out_dir), video=not args.no_video, frames=not args.no_frames,
-                         progress=not args.quiet)
+    out = write_sequence(
+        seq, Path(args.out_dir), video=not args.no_video, frames=not args.no_frames, progress=not args.quiet
+    )
     dt = time.perf_counter() - t0
-    print(f"armtrack synth: wrote {len(seq)} frames ({opts.motion}) to {out} in {dt:.1f} s "
-          f"({dt / max(len(seq), 1) * 1000:.0f} ms/frame); person appears at frame {seq.setup.background_frames}, "
-          f"motion starts at frame {seq.motion_start_frame}")
+    print(
+        f"armtrack synth: wrote {len(seq)} frames ({opts.motion}) to {out} in {dt:.1f} s "
+        f"({dt / max(len(seq), 1) * 1000:.0f} ms/frame); person appears at frame "
+        f"{seq.setup.background_frames}, motion starts at frame {seq.motion_start_frame}"
+    )
     return 0

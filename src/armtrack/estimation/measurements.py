@@ -59,6 +59,11 @@ class MeasurementOptions:
     upper_span: tuple[float, float] = (0.3, 0.9)
     fore_span: tuple[float, float] = (0.12, 0.9)
     value_sigma: float = 0.15
+    #: A contour point whose samples, after the best shift along the normal, still differ from
+    #: the model's profile by more than this (RMS) is left out.
+    edge_fit_tol: float = 0.12
+    #: Shifts beyond this many blur sigmas are outside the linear range: the point is left out.
+    max_shift_sigma: float = 2.5
 
     @property
     def count(self) -> int:
@@ -198,6 +203,40 @@ def outline_polylines(camera: Camera, shape: ArmShape, joints: JointPositions) -
     return out
 
 
+def limb_polygons(camera: Camera, shape: ArmShape, joints: JointPositions) -> list[FloatArray | None]:
+    """Image polygons of the upper arm, and of the forearm with the hand (the hand taken as the
+    forearm's wrist end carried on to the tip); None for a limb without a proper outline."""
+    out: list[FloatArray | None] = []
+    r_wrist = shape.forearm_diameter[1] / 2.0
+    for start, end, r0, r1 in (
+        (joints.shoulder, joints.elbow, shape.upper_arm_diameter[0] / 2.0, shape.upper_arm_diameter[1] / 2.0),
+        (joints.elbow, joints.hand, shape.forearm_diameter[0] / 2.0, r_wrist),
+    ):
+        outline = cone_outline(camera, start, end, r0, r1, edge_points=12, cap_points=12)
+        out.append(outline.polygon() if outline.ok else None)
+    return out
+
+
+def merge_by_point(first: Measurements, second: Measurements, use_first: BoolArray) -> Measurements:
+    """Samples of ``first`` for the contour points where ``use_first`` (N,) holds, else ``second``'s."""
+    pick = use_first[first.contour_index]
+
+    def sel(a: NDArray[np.generic], b: NDArray[np.generic]) -> NDArray[np.generic]:
+        return np.where(pick.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
+
+    return Measurements(
+        uv_px=sel(first.uv_px, second.uv_px),  # type: ignore[arg-type]
+        residual=sel(first.residual, second.residual),  # type: ignore[arg-type]
+        jacobian=sel(first.jacobian, second.jacobian),  # type: ignore[arg-type]
+        d_expected_d_bias=sel(first.d_expected_d_bias, second.d_expected_d_bias),  # type: ignore[arg-type]
+        expected=sel(first.expected, second.expected),  # type: ignore[arg-type]
+        measured=sel(first.measured, second.measured),  # type: ignore[arg-type]
+        informative=sel(first.informative, second.informative),  # type: ignore[arg-type]
+        valid=sel(first.valid, second.valid),  # type: ignore[arg-type]
+        contour_index=first.contour_index,
+    )
+
+
 def expected_profile(
     offsets_px: FloatArray, width_px: FloatArray, sigma_px: float, bias_px: float = 0.0
 ) -> tuple[FloatArray, FloatArray]:
@@ -277,6 +316,36 @@ def measure(
     # an edge seen by the level has a gradient of about phi'(0)/sigma = 0.4/sigma per pixel
     informative = valid & (np.linalg.norm(grad, axis=1) * level.sigma_px > 0.04)
     residual = np.where(valid, expected - value, 0.0)
+    consistent = _edge_consistent(residual, grad, geometry.normal_px[idx], informative, idx, n, level.sigma_px, options)
     jac[~valid] = 0.0
     d_bias = np.where(valid, d_bias, 0.0)
-    return Measurements(pts, residual, jac, d_bias, expected, value, informative, valid, idx)
+    return Measurements(pts, residual, jac, d_bias, expected, value, informative & consistent, valid, idx)
+
+
+def _edge_consistent(
+    residual: FloatArray,
+    grad: FloatArray,
+    normal: FloatArray,
+    informative: BoolArray,
+    idx: NDArray[np.intp],
+    n: int,
+    sigma_px: float,
+    options: MeasurementOptions,
+) -> BoolArray:
+    """Per sample: does its contour point's profile look like the model's edge, shifted?
+
+    The samples across one contour point are fitted with a single shift along the normal
+    (``r = g_n * shift``); where the profile left after that fit is still large, the image there
+    holds something other than this edge (another body part's edge, a shadow's, a hole in the
+    mask) and the point is left out rather than allowed to pull.
+    """
+    g_n = np.where(informative, (grad * normal).sum(axis=1), 0.0)
+    sgg = np.bincount(idx, weights=g_n * g_n, minlength=n)
+    sgr = np.bincount(idx, weights=g_n * residual, minlength=n)
+    shift = np.where(sgg > 0, sgr / np.maximum(sgg, 1e-12), 0.0)
+    left = np.where(informative, residual - g_n * shift[idx], 0.0)
+    count = np.bincount(idx, weights=informative.astype(float), minlength=n)
+    rms = np.sqrt(np.bincount(idx, weights=left * left, minlength=n) / np.maximum(count, 1.0))
+    ok = (rms < options.edge_fit_tol) & (np.abs(shift) < options.max_shift_sigma * sigma_px)
+    result: BoolArray = ok[idx]
+    return result

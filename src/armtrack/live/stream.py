@@ -15,21 +15,18 @@ newline. Unknown values are ``null`` (never NaN)::
 OSC (``--osc HOST:PORT``): per frame, these messages in this order (each separately, or all in
 one bundle with ``bundle=True``); ``f`` = float32, ``i`` = int32, ``s`` = string:
 
-=======================  ==========  ==========================================================
-address                  arguments   meaning
-=======================  ==========  ==========================================================
-``/armtrack/frame``      ``i f``     frame index, time since the first frame (s)
-``/armtrack/status``     ``s s``     ``init``, ``tracking`` or ``lost``; the reason ("" if none)
-``/armtrack/hand``       ``f f f``   hand tip x y z (m)
-``/armtrack/elbow``      ``f f f``   elbow centre x y z (m)
-``/armtrack/wrist``      ``f f f``   wrist centre x y z (m)
-``/armtrack/angles``     ``f f f f f``  upper-arm azimuth, elevation, forearm azimuth, elevation,
-                                     elbow flexion (rad)
-``/armtrack/velocities`` ``f f f f`` angular velocities of the two segment directions (rad/s)
-``/armtrack/hand_std``   ``f f f``   standard deviation of the hand tip along x y z (m)
-=======================  ==========  ==========================================================
+| address                | arguments   | meaning                                                   |
+|------------------------|-------------|-----------------------------------------------------------|
+| `/armtrack/frame`      | `i f`       | frame index, seconds since the first frame                |
+| `/armtrack/status`     | `s s`       | `init`, `tracking` or `lost`; the reason (`""` if none)   |
+| `/armtrack/hand`       | `f f f`     | hand tip x y z (m)                                        |
+| `/armtrack/elbow`      | `f f f`     | elbow centre x y z (m)                                    |
+| `/armtrack/wrist`      | `f f f`     | wrist centre x y z (m)                                    |
+| `/armtrack/angles`     | `f f f f f` | upper-arm az., el.; forearm az., el.; elbow flexion (rad) |
+| `/armtrack/velocities` | `f f f f`   | angular velocities of the two segment directions (rad/s)  |
+| `/armtrack/hand_std`   | `f f f`     | standard deviation of the hand tip along x y z (m)        |
 
-``/armtrack/frame`` and ``/armtrack/status`` come every frame; the others only when the value
+`/armtrack/frame` and `/armtrack/status` come every frame; the others only when the value
 is known (not during ``init`` or while ``lost``), so a receiver keeps the last known position.
 """
 

@@ -133,14 +133,18 @@ def palm_normals(upper_dir: FloatArray, fore_dir: FloatArray, side_sign: float) 
     return _unit(np.where(norm > 1e-6, raw, fallback))
 
 
-def bent_hand(upper_dir: FloatArray, fore_dir: FloatArray, bend_rad: FloatArray, side_sign: float) -> FloatArray:
+def bent_hand(
+    upper_dir: FloatArray, fore_dir: FloatArray, bend_rad: FloatArray, side_sign: float
+) -> FloatArray:
     """Hand directions for a wrist flexion of ``bend_rad`` (M,) toward the palm (0 = straight)."""
     palm = palm_normals(upper_dir, fore_dir, side_sign)
     b = np.asarray(bend_rad, dtype=float)[..., None]
     return _unit(np.cos(b) * fore_dir + np.sin(b) * palm)
 
 
-def limit_flexion(upper_dir: FloatArray, fore_dir: FloatArray, max_rad: float = MAX_FLEXION_RAD) -> FloatArray:
+def limit_flexion(
+    upper_dir: FloatArray, fore_dir: FloatArray, max_rad: float = MAX_FLEXION_RAD
+) -> FloatArray:
     """Forearm directions turned toward the upper arm where the elbow would flex beyond ``max_rad``."""
     cos = np.clip(np.sum(upper_dir * fore_dir, axis=-1), -1.0, 1.0)
     flex = np.arccos(cos)
@@ -367,7 +371,12 @@ class TargetSampler:
     """Random reachable, collision-free, in-view arm configurations."""
 
     def __init__(
-        self, shape: ArmShape, camera: Camera, rng: np.random.Generator, *, max_bend_rad: float,
+        self,
+        shape: ArmShape,
+        camera: Camera,
+        rng: np.random.Generator,
+        *,
+        max_bend_rad: float,
         workspace: Workspace = Workspace(),
     ):
         self.shape = shape
@@ -439,8 +448,14 @@ def hand_travel(shape: ArmShape, a: Waypoint, b: Waypoint) -> float:
 
 
 def reach_motion(
-    shape: ArmShape, camera: Camera, rng: np.random.Generator, *, seconds: float, speed: float,
-    max_bend_rad: float, start: ArmStates | None = None,
+    shape: ArmShape,
+    camera: Camera,
+    rng: np.random.Generator,
+    *,
+    seconds: float,
+    speed: float,
+    max_bend_rad: float,
+    start: ArmStates | None = None,
 ) -> PlannedMotion:
     """Minimum-jerk reaches between random targets with short pauses, covering ``seconds``.
 
@@ -550,16 +565,31 @@ SKELETONS = {
         "left": ("LeftArm", "LeftForeArm", "LeftHand", "LeftHandIndex1", "RightArm", "Neck", "Hips"),
     },
     "cc": {
-        "right": ("CC_Base_R_Upperarm", "CC_Base_R_Forearm", "CC_Base_R_Hand", "CC_Base_R_Mid1",
-                  "CC_Base_L_Upperarm", "CC_Base_NeckTwist01", "CC_Base_Hip"),
-        "left": ("CC_Base_L_Upperarm", "CC_Base_L_Forearm", "CC_Base_L_Hand", "CC_Base_L_Mid1",
-                 "CC_Base_R_Upperarm", "CC_Base_NeckTwist01", "CC_Base_Hip"),
+        "right": (
+            "CC_Base_R_Upperarm",
+            "CC_Base_R_Forearm",
+            "CC_Base_R_Hand",
+            "CC_Base_R_Mid1",
+            "CC_Base_L_Upperarm",
+            "CC_Base_NeckTwist01",
+            "CC_Base_Hip",
+        ),
+        "left": (
+            "CC_Base_L_Upperarm",
+            "CC_Base_L_Forearm",
+            "CC_Base_L_Hand",
+            "CC_Base_L_Mid1",
+            "CC_Base_R_Upperarm",
+            "CC_Base_NeckTwist01",
+            "CC_Base_Hip",
+        ),
     },
 }
 
 
-def body_frames(shoulder: FloatArray, other_shoulder: FloatArray, neck: FloatArray, hips: FloatArray,
-                side_sign: float) -> FloatArray:
+def body_frames(
+    shoulder: FloatArray, other_shoulder: FloatArray, neck: FloatArray, hips: FloatArray, side_sign: float
+) -> FloatArray:
     """(F, 3, 3) rotations from the file's axes to the body's (rows: forward, left, up).
 
     Built from the joints, not the file's axes: left is along the shoulder line, up is the
@@ -603,8 +633,10 @@ def retarget(clip: BvhClip, side: str) -> Retargeted:
     pts = forward_kinematics(clip)
     sh, el, wr, hd, other, neck, hips = (pts[:, clip.index(n)] for n in joints)
     rot = body_frames(sh, other, neck, hips, side_sign)
+
     def to_body(v: FloatArray) -> FloatArray:
         return _unit(np.einsum("fij,fj->fi", rot, v))
+
     return Retargeted(to_body(el - sh), to_body(wr - el), to_body(hd - wr), clip.frame_time_s)
 
 
@@ -616,7 +648,9 @@ def mocap_motion(
     n = len(rt.upper_dir)
     duration = (n - 1) * rt.frame_time_s
     if not 0.0 <= start_time_s < duration:
-        raise UserError(f"synth: --start-time must be in [0, {duration:.2f}) s for {clip.path}, got {start_time_s}")
+        raise UserError(
+            f"synth: --start-time must be in [0, {duration:.2f}) s for {clip.path}, got {start_time_s}"
+        )
 
     def at(tau: FloatArray) -> ArmStates:
         period = 2.0 * duration

@@ -168,7 +168,9 @@ def ellipsoid_along(
     e1 = np.asarray(side, dtype=float) - (np.asarray(side) @ e0) * e0
     e1 = e1 / max(float(np.linalg.norm(e1)), 1e-12)
     e2 = np.cross(e0, e1)
-    return Ellipsoid(np.asarray(centre, dtype=float), np.stack([e0, e1, e2]), np.array(semi, dtype=float), material)
+    return Ellipsoid(
+        np.asarray(centre, dtype=float), np.stack([e0, e1, e2]), np.array(semi, dtype=float), material
+    )
 
 
 def _near_bound(prim: Primitive, origins: FloatArray, dirs: FloatArray) -> NDArray[np.bool_]:
@@ -211,7 +213,9 @@ def nearest_hit(
     return best_t, normals, materials
 
 
-def any_hit(prims: list[Primitive], origins: FloatArray, dirs: FloatArray, t_max: FloatArray) -> NDArray[np.bool_]:
+def any_hit(
+    prims: list[Primitive], origins: FloatArray, dirs: FloatArray, t_max: FloatArray
+) -> NDArray[np.bool_]:
     """(M,) True where a ray from ``origins`` (M, 3) hits any primitive before ``t_max`` (M,)."""
     blocked = np.zeros(len(dirs), dtype=bool)
     for prim in prims:

@@ -22,6 +22,7 @@ from armtrack.synth.primitives import Primitive, any_hit, nearest_hit
 from armtrack.synth.scene import ALBEDO_BGR, Lighting, Room, arm_primitives, room_hit, static_body
 
 FloatArray = NDArray[np.float64]
+F32Array = NDArray[np.float32]
 
 
 @dataclass(frozen=True)
@@ -61,10 +62,13 @@ class Renderer:
         self,
         camera: Camera,
         shape: ArmShape,
-        options: RenderOptions = RenderOptions(),
-        lighting: Lighting = Lighting(),
-        room: Room = Room(),
+        options: RenderOptions | None = None,
+        lighting: Lighting | None = None,
+        room: Room | None = None,
     ):
+        options = options if options is not None else RenderOptions()
+        lighting = lighting if lighting is not None else Lighting()
+        room = room if room is not None else Room()
         self.camera = camera
         self.shape = shape
         self.options = options
@@ -159,7 +163,7 @@ class Renderer:
                 out.append(p)
         return out
 
-    def _arm_layer(self, pose: ArmPose3d, frame: FloatArray) -> None:
+    def _arm_layer(self, pose: ArmPose3d, frame: F32Array) -> None:
         """Draw the arm and its shadow into ``frame`` (H, W, 3) float32 in place."""
         prims = self._arm_prims(pose)
         # the arm's shadow on the room and the body
@@ -197,7 +201,7 @@ class Renderer:
         centre = 0.5 * (lo + hi)
         return centre, float(np.max(np.linalg.norm(centres - centre, axis=1) + radii))
 
-    def _arm_shadow(self, prims: list[Primitive], frame: FloatArray) -> None:
+    def _arm_shadow(self, prims: list[Primitive], frame: F32Array) -> None:
         centre, radius = self._arm_bound(prims)
         to_c = centre - self.light
         dist_c = float(np.linalg.norm(to_c))
@@ -230,35 +234,35 @@ class Renderer:
         frame[r0p:r1p, c0p:c1p] -= self.diffuse_static[r0p:r1p, c0p:c1p] * big[:, :, None]
 
     # ------------------------------------------------------------------ frames
-    def radiance(self, poses: list[ArmPose3d] | None) -> FloatArray:
+    def radiance(self, poses: list[ArmPose3d] | None) -> F32Array:
         """Noise-free radiance (H, W, 3) float32, BGR grey levels; ``None`` for the empty room.
 
         Several poses are averaged (motion blur over the exposure).
         """
         if poses is None:
             return self.empty.copy()
-        acc: FloatArray | None = None
+        acc: F32Array | None = None
         for pose in poses:
             frame = self.person.copy()
             self._arm_layer(pose, frame)
             acc = frame if acc is None else acc + frame
         assert acc is not None
-        result: FloatArray = acc / np.float32(len(poses))
+        result: F32Array = acc / np.float32(len(poses))
         return result
 
-    def finish(self, radiance: FloatArray, rng: np.random.Generator) -> NDArray[np.uint8]:
+    def finish(self, radiance: F32Array, rng: np.random.Generator) -> NDArray[np.uint8]:
         """Camera effects on a radiance image: optical blur, gain flicker, noise, 8 bits, JPEG."""
         opt = self.options
-        img = radiance
+        img: F32Array = radiance
         if opt.optical_blur_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), opt.optical_blur_px)
+            img = np.asarray(cv2.GaussianBlur(img, (0, 0), opt.optical_blur_px), dtype=np.float32)
         gain = 1.0 + opt.flicker * float(rng.standard_normal()) if opt.flicker > 0 else 1.0
         img = img * np.float32(gain)
         if opt.noise > 0:
             img = img + rng.standard_normal(img.shape, dtype=np.float32) * np.float32(opt.noise)
-        out = np.clip(img + 0.5, 0, 255).astype(np.uint8)
+        out: NDArray[np.uint8] = np.clip(img + 0.5, 0, 255).astype(np.uint8)
         if opt.jpeg_quality is not None:
             ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(opt.jpeg_quality)])
             if ok:
-                out = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+                out = np.asarray(cv2.imdecode(buf, cv2.IMREAD_COLOR), dtype=np.uint8)
         return out

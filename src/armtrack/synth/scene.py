@@ -90,7 +90,9 @@ def static_body(shape: ArmShape) -> list[Primitive]:
         prims += [
             RoundCone(hip, knee, 0.085, 0.06, TROUSERS),
             RoundCone(knee, ankle, 0.058, 0.042, TROUSERS),
-            ellipsoid_along(ankle + _v(0.07, 0.0, -0.045), _v(1, 0, 0), _v(0, 1, 0), (0.12, 0.045, 0.045), SHOES),
+            ellipsoid_along(
+                ankle + _v(0.07, 0.0, -0.045), _v(1, 0, 0), _v(0, 1, 0), (0.12, 0.045, 0.045), SHOES
+            ),
         ]
     return prims
 
@@ -123,11 +125,15 @@ def arm_primitives(
     return [
         RoundCone(shoulder, elbow, r_s, 0.95 * r_e, SLEEVE),
         # biceps/triceps bulge: the sleeve is fuller than a straight cone at mid-arm
-        ellipsoid_along(shoulder + 0.45 * l1 * up, up, palm, (0.33 * l1, 1.08 * (r_s + r_e) / 2, r_s * 0.98), SLEEVE),
+        ellipsoid_along(
+            shoulder + 0.45 * l1 * up, up, palm, (0.33 * l1, 1.08 * (r_s + r_e) / 2, r_s * 0.98), SLEEVE
+        ),
         RoundCone(elbow, wrist, 0.92 * r_fe, 0.9 * r_fw, SKIN),
         # forearm muscles bulge just below the elbow
         ellipsoid_along(elbow + 0.3 * l2 * fo, fo, thumb_side, (0.3 * l2, 1.05 * r_fe, 0.9 * r_fe), SKIN),
-        ellipsoid_along(wrist + 0.5 * lh * hand_dir, hand_dir, thumb_side, (0.5 * lh, hand_w, 0.35 * hand_w), SKIN),
+        ellipsoid_along(
+            wrist + 0.5 * lh * hand_dir, hand_dir, thumb_side, (0.5 * lh, hand_w, 0.35 * hand_w), SKIN
+        ),
         ellipsoid_along(
             wrist + 0.22 * lh * hand_dir + 0.9 * hand_w * thumb_side + 0.2 * hand_w * palm,
             thumb_axis,
@@ -216,7 +222,9 @@ def room_hit(
             stripes = 0.04 * np.sign(np.sin(2 * np.pi * xs / 0.16))
             col = base[None] * (1.0 + stripes + 0.03 * _waves(xs, zs, 4, 10, 0.5))[:, None]
             door = (xs > 0.2) & (xs < 1.05) & (zs < room.floor_z + 2.05)
-            col[door] = np.array([0.30, 0.42, 0.55]) * (1.0 + 0.04 * _waves(xs[door], zs[door], 5, 8, 0.3))[:, None]
+            col[door] = (
+                np.array([0.30, 0.42, 0.55]) * (1.0 + 0.04 * _waves(xs[door], zs[door], 5, 8, 0.3))[:, None]
+            )
         elif name == "floor":
             plank = np.floor(ys / 0.14)
             shade = 0.85 + 0.15 * np.sin(plank * 12.9898) ** 2

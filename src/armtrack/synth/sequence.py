@@ -182,7 +182,9 @@ class Sequence:
         states = self._states(self._motion_time(frames.astype(float)))
         joints = joints_from_states(shape, states)
         mark = np.where(frames >= self.motion_start_frame, states.mark, -1).astype(np.int64)
-        self.truth = Truth(frames, frames / opts.fps, joints.elbow, joints.wrist, joints.hand, mark, states.hand_dir)
+        self.truth = Truth(
+            frames, frames / opts.fps, joints.elbow, joints.wrist, joints.hand, mark, states.hand_dir
+        )
         k = self.n_background
         start = StartPose(
             frame=k,
@@ -217,7 +219,9 @@ class Sequence:
     def renderer(self) -> Renderer:
         if self._renderer is None:
             o = self.opts
-            options = RenderOptions(shadows=o.shadows, noise=o.noise, flicker=o.flicker, jpeg_quality=o.jpeg_quality)
+            options = RenderOptions(
+                shadows=o.shadows, noise=o.noise, flicker=o.flicker, jpeg_quality=o.jpeg_quality
+            )
             self._renderer = Renderer(self.setup.camera, self.setup.arm, options)
         return self._renderer
 
@@ -264,8 +268,14 @@ def write_sequence(
     write_truth(
         out / "truth.csv",
         (
-            (int(tr.frame[i]), float(tr.time_s[i]), tr.elbow[i], tr.wrist[i], tr.hand[i],
-             int(tr.mark[i]) if seq.opts.motion == "repeat" else None)
+            (
+                int(tr.frame[i]),
+                float(tr.time_s[i]),
+                tr.elbow[i],
+                tr.wrist[i],
+                tr.hand[i],
+                int(tr.mark[i]) if seq.opts.motion == "repeat" else None,
+            )
             for i in range(len(tr))
         ),
     )

@@ -23,7 +23,9 @@ from armtrack.estimation.measurements import (
     MeasurementOptions,
     Measurements,
     contour_geometry,
+    limb_polygons,
     measure,
+    merge_by_point,
     outline_polylines,
 )
 from armtrack.geometry.arm import (
@@ -37,7 +39,8 @@ from armtrack.geometry.arm import (
 from armtrack.geometry.camera import Camera
 from armtrack.io.setup import Setup
 from armtrack.tracking.result import FrameResult
-from armtrack.vision.background import BackgroundLearner, BackgroundModel, BackgroundOptions, foreground_mask
+from armtrack.vision.background import BackgroundLearner, BackgroundModel, BackgroundOptions, classify
+from armtrack.vision.colour import ColourOptions, LimbColours, learn_limb_colours, limb_mask
 from armtrack.vision.sampling import BlurLevel, blur_level
 
 FloatArray = NDArray[np.float64]
@@ -64,6 +67,8 @@ class TrackerOptions:
     """
 
     background: BackgroundOptions = field(default_factory=BackgroundOptions)
+    #: Colour models per limb (None: the paper's plain foreground mask).
+    colour: ColourOptions | None = field(default_factory=ColourOptions)
     measurement: MeasurementOptions = field(default_factory=MeasurementOptions)
     dynamics: Dynamics = field(default_factory=Dynamics)
     levels: tuple[int, ...] = (4, 2, 1)
@@ -85,6 +90,7 @@ class _Track:
     state: Gaussian
     time_s: float
     bad_frames: int = 0
+    colours: tuple[LimbColours, LimbColours] | None = None
 
 
 class Tracker:
@@ -127,11 +133,11 @@ class Tracker:
             start = self.setup.start
             if start is None or not start.has_pose or frame < start.frame:
                 return FrameResult(frame, time_s, "init", "waiting for the start pose")
-            self._track = self._initial_track(time_s)
+            self._track = self._initial_track(frame_bgr, time_s)
             return self._step(frame_bgr, time_s, frame, first=True)
         return self._step(frame_bgr, time_s, frame, first=False)
 
-    def _initial_track(self, time_s: float) -> _Track:
+    def _initial_track(self, frame_bgr: NDArray[np.uint8], time_s: float) -> _Track:
         start = self.setup.start
         assert start is not None and start.elbow is not None and start.hand is not None
         pose = pose_from_positions(self.setup.arm, np.array(start.elbow), np.array(start.hand))
@@ -141,7 +147,28 @@ class Tracker:
             + [opts.initial_velocity_std**2] * N_ANGLES
             + [opts.initial_bias_std_px**2]
         )
-        return _Track(ArmChart.at(pose), Gaussian(np.zeros(N_STATE), cov), time_s)
+        chart = ArmChart.at(pose)
+        return _Track(chart, Gaussian(np.zeros(N_STATE), cov), time_s, colours=self._learn_colours(frame_bgr, pose))
+
+    def _learn_colours(self, frame_bgr: NDArray[np.uint8], pose: ArmPose) -> tuple[LimbColours, LimbColours] | None:
+        """Colour models of both limbs from a frame where the arm is at ``pose``."""
+        if self.options.colour is None or self.background is None:
+            return None
+        from armtrack.geometry.arm import joint_positions
+
+        import cv2
+
+        joints = joint_positions(self.setup.arm, pose)
+        fg = classify(self.background, frame_bgr).mask
+        masks = []
+        for poly in limb_polygons(self.camera, self.setup.arm, joints):
+            m = np.zeros(fg.shape, np.uint8)
+            if poly is not None and np.isfinite(poly).all():
+                cv2.fillPoly(m, [np.round(poly * 4).astype(np.int32)], 1, shift=2)
+                m = cv2.erode(m, np.ones((5, 5), np.uint8))
+            masks.append(m)
+        upper, fore = learn_limb_colours(frame_bgr, fg, masks, self.options.colour)
+        return upper, fore
 
     def _step(self, frame_bgr: NDArray[np.uint8], time_s: float, frame: int, *, first: bool) -> FrameResult:
         assert self._track is not None and self.background is not None
@@ -162,10 +189,17 @@ class Tracker:
         roi = _roi(geom, self.camera, max(opts.levels), opts)
         if roi is None:
             return self._lose(frame, time_s, track, prior, "the predicted arm left the image", {})
-        mask, _gain = foreground_mask(self.background, frame_bgr, roi=roi)
-        levels = [blur_level(mask, factor=f, origin_px=(roi[0], roi[1])) for f in opts.levels]
+        fg = classify(self.background, frame_bgr, roi=roi)
+        origin = (roi[0], roi[1])
+        masks = [fg.mask, fg.mask]
+        if track.colours is not None:
+            masks = [limb_mask(fg.ycc, fg.mask, c) for c in track.colours]
+        upper_levels = [blur_level(masks[0], factor=f, origin_px=origin) for f in opts.levels]
+        fore_levels = (
+            upper_levels if masks[1] is masks[0] else [blur_level(masks[1], factor=f, origin_px=origin) for f in opts.levels]
+        )
         t2 = time.perf_counter()
-        post, meas, geom_last, t_meas = self._iterate(track.chart, prior, geom, levels)
+        post, meas, geom_last, t_meas = self._iterate(track.chart, prior, geom, upper_levels, fore_levels)
         t3 = time.perf_counter()
         stage_ms = {
             "preprocess": (t2 - t1) * 1e3,
@@ -186,13 +220,18 @@ class Tracker:
             track.bad_frames = 0
         post = _apply_joint_limits(track.chart, post, opts.max_elbow_flexion)
         chart, post = _recentred(track.chart, post)
-        self._track = _Track(chart, post, time_s, track.bad_frames)
+        self._track = _Track(chart, post, time_s, track.bad_frames, track.colours)
         status = "lost" if track.bad_frames >= opts.lose_frames else "tracking"
         self._status = status
         return self._result(frame, time_s, status, reason, chart, post, meas, stage_ms)
 
     def _iterate(
-        self, chart: ArmChart, prior: Gaussian, geom: ContourGeometry, levels: list[BlurLevel]
+        self,
+        chart: ArmChart,
+        prior: Gaussian,
+        geom: ContourGeometry,
+        upper_levels: list[BlurLevel],
+        fore_levels: list[BlurLevel],
     ) -> tuple[Gaussian | None, Measurements | None, ContourGeometry, float]:
         """Coarse-to-fine iterated EKF updates; returns the posterior, the last measurements."""
         opts = self.options
@@ -201,11 +240,16 @@ class Tracker:
         post: Gaussian | None = None
         meas: Measurements | None = None
         t_meas = 0.0
-        for k, level in enumerate(levels):
+        upper_points = np.zeros(len(geom.uv_px), dtype=bool)
+        upper_points[: 2 * opts.measurement.points_per_edge] = True
+        for k, (level_u, level_f) in enumerate(zip(upper_levels, fore_levels, strict=True)):
             ts = time.perf_counter()
             if k > 0:
                 geom = contour_geometry(self.camera, self.setup.arm, chart, x_i[:N_ANGLES], opts.measurement)
-            meas = measure(geom, level, opts.measurement, bias_px=float(x_i[BIAS]))
+            bias = float(x_i[BIAS])
+            meas = measure(geom, level_u, opts.measurement, bias_px=bias)
+            if level_f is not level_u:
+                meas = merge_by_point(meas, measure(geom, level_f, opts.measurement, bias_px=bias), upper_points)
             t_meas += time.perf_counter() - ts
             h = np.zeros((len(meas.residual), N_STATE))
             h[:, :N_ANGLES] = meas.jacobian
@@ -230,7 +274,7 @@ class Tracker:
     ) -> FrameResult:
         track.bad_frames += 1
         chart, state = _recentred(track.chart, prior)
-        self._track = _Track(chart, state, time_s, track.bad_frames)
+        self._track = _Track(chart, state, time_s, track.bad_frames, track.colours)
         status = "lost" if track.bad_frames >= self.options.lose_frames else "tracking"
         return self._result(frame, time_s, status, reason, chart, state, None, stage_ms)
 

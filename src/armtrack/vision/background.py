@@ -145,12 +145,40 @@ def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
     return float(np.median(near)) if near.size else 1.0
 
 
+@dataclass(frozen=True, eq=False)
+class Foreground:
+    """A classified rectangle of a frame: ``mask`` (h, w) 0/1, its ``ycc`` (h, w, 3), the ``gain``."""
+
+    mask: U8Array
+    ycc: U8Array
+    gain: float
+
+
 def foreground_mask(
     model: BackgroundModel,
     frame_bgr: U8Array,
     *,
     roi: tuple[int, int, int, int] | None = None,
 ) -> tuple[U8Array, float]:
+    """Classify a frame into foreground (1) and background (0); see :func:`classify`.
+
+    Returns
+    -------
+    mask : uint8 array of 0 and 1
+        The whole frame, or only the ROI's rectangle when one is given.
+    gain : float
+        The luminance gain that was undone (1.0 without compensation).
+    """
+    fg = classify(model, frame_bgr, roi=roi)
+    return fg.mask, fg.gain
+
+
+def classify(
+    model: BackgroundModel,
+    frame_bgr: U8Array,
+    *,
+    roi: tuple[int, int, int, int] | None = None,
+) -> Foreground:
     """Classify a frame into foreground (1) and background (0).
 
     Parameters
@@ -158,14 +186,12 @@ def foreground_mask(
     model : BackgroundModel
     frame_bgr : (H, W, 3) uint8 array
     roi : (x0, y0, x1, y1) or None
-        Only this pixel rectangle is classified (the rest of the returned mask is 0).
+        Only this pixel rectangle is classified; the results cover just that rectangle.
 
     Returns
     -------
-    mask : (H, W) or ROI-sized uint8 array of 0 and 1
-        The whole frame, or only the ROI's rectangle when one is given.
-    gain : float
-        The luminance gain that was undone (1.0 without compensation).
+    Foreground
+        The mask, the YCrCb pixels (gain undone) and the gain, over the ROI.
     """
     if frame_bgr.shape[:2] != model.shape:
         raise ValueError(
@@ -185,7 +211,7 @@ def foreground_mask(
     mask = (inside == 0).astype(np.uint8)
     if opts.shadow_suppression and mask.any():
         mask[_shadow(model, ycc, (x0, y0, x1, y1), mask) == 1] = 0
-    return mask, gain
+    return Foreground(mask, ycc, gain)
 
 
 def _shadow(model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int], mask: U8Array) -> U8Array:

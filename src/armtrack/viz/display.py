@@ -18,6 +18,7 @@ and other code can find each part.
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import cv2
@@ -301,8 +302,8 @@ class ComposedView:
     camera : Camera
     arm : ArmShape
     style : DisplayStyle, optional
-    smoothing : float
-        Weight of the past in the exponential average of the frame rate (0 = no smoothing).
+    rate_window : int
+        The frame rate shown is averaged over this many most recent frames.
 
     Notes
     -----
@@ -311,17 +312,16 @@ class ComposedView:
     """
 
     def __init__(
-        self, camera: Camera, arm: ArmShape, *, style: DisplayStyle | None = None, smoothing: float = 0.9
+        self, camera: Camera, arm: ArmShape, *, style: DisplayStyle | None = None, rate_window: int = 30
     ) -> None:
         self.camera = camera
         self.arm = arm
         self.style = style or DisplayStyle()
-        self.smoothing = float(smoothing)
         self.fps: float | None = None
         self.renders = 0
         self._key: tuple[object, object] | None = None
         self._view: ImageU8 | None = None
-        self._last_t: float | None = None
+        self._times: deque[float] = deque(maxlen=max(int(rate_window), 2))
 
     def get(self, frame_bgr: ImageU8 | None, result: FrameResult) -> ImageU8:
         """The composed view of this frame (drawn on the first call for it)."""
@@ -333,10 +333,11 @@ class ComposedView:
         ):
             return self._view
         now = time.monotonic()
-        if self._last_t is not None and now > self._last_t:
-            rate = 1.0 / (now - self._last_t)
-            self.fps = rate if self.fps is None else self.smoothing * self.fps + (1.0 - self.smoothing) * rate
-        self._last_t = now
+        self._times.append(now)
+        span = self._times[-1] - self._times[0]
+        if len(self._times) >= 2 and span > 0:
+            # Frames over time across a window: no warm-up bias, unlike an average of 1/dt.
+            self.fps = (len(self._times) - 1) / span
         self._view = compose(frame_bgr, result, self.camera, self.arm, fps=self.fps, style=self.style)
         self._key = (frame_bgr, result)
         self.renders += 1

@@ -1,0 +1,111 @@
+"""Colour models that tell each limb from the rest of the foreground.
+
+The paper's mask marks the whole body as foreground, so a limb in front of the torso lies in a
+flat region and gives no measurement; the paper names colour segmentation as the remedy. At the
+start pose armtrack learns, for each limb, a histogram of its pixels' chrominance (Cr, Cb) and
+one of the rest of the foreground. A limb's mask keeps the foreground pixels whose colour is
+not clearly the rest's: a bare forearm in front of a shirt stands out; a sleeve of the shirt's
+own colour stays as the paper had it (flat, carrying no weight), never worse. Chrominance is
+used without luminance so that shading and gain changes do not move a colour between bins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+U8Array = NDArray[np.uint8]
+F32Array = NDArray[np.float32]
+
+BINS = 32
+_RANGES = [0, 256, 0, 256]
+
+
+@dataclass(frozen=True)
+class ColourOptions:
+    """How a limb's colours are told from the rest.
+
+    Attributes
+    ----------
+    ratio : float
+        A colour is removed from a limb's mask where the rest of the foreground shows it at
+        least this many times more often than the limb does.
+    min_share : float
+        ... and where it makes at least this share of the rest's pixels (rare colours stay).
+    smooth_bins : float
+        Gaussian smoothing of the histograms, in bins, so that nearby shades generalise.
+    """
+
+    ratio: float = 4.0
+    min_share: float = 0.002
+    smooth_bins: float = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class LimbColours:
+    """A limb's keep-table over (Cr, Cb) bins: (BINS, BINS) float32 of 0 and 1."""
+
+    keep: F32Array
+
+    @property
+    def removes_anything(self) -> bool:
+        return bool((self.keep == 0).any())
+
+
+def _histogram(ycc: U8Array, mask: U8Array, smooth: float) -> F32Array:
+    hist = cv2.calcHist([ycc], [1, 2], mask, [BINS, BINS], _RANGES)
+    if smooth > 0:
+        hist = cv2.GaussianBlur(hist, (0, 0), smooth, borderType=cv2.BORDER_CONSTANT)
+    total = float(hist.sum())
+    result: F32Array = (hist / total).astype(np.float32) if total > 0 else hist.astype(np.float32)
+    return result
+
+
+def learn_limb_colours(
+    frame_bgr: U8Array,
+    foreground: U8Array,
+    limb_masks: list[U8Array],
+    options: ColourOptions | None = None,
+) -> list[LimbColours]:
+    """Learn one keep-table per limb.
+
+    Parameters
+    ----------
+    frame_bgr : (H, W, 3) uint8 array
+    foreground : (H, W) uint8 array of 0/1
+        The frame's foreground mask.
+    limb_masks : list of (H, W) uint8 arrays of 0/1
+        Where each limb is (the model's silhouette at a known pose, shrunk a little).
+    """
+    opts = options or ColourOptions()
+    ycc = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2YCrCb)
+    fg = foreground.astype(bool)
+    any_limb = np.zeros_like(fg)
+    for m in limb_masks:
+        any_limb |= m.astype(bool)
+    out = []
+    for m in limb_masks:
+        limb = (m.astype(bool) & fg).astype(np.uint8)
+        # the rest: foreground that is not this limb (nor, within a margin, any limb)
+        grown = cv2.dilate(any_limb.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+        rest = (fg & ~grown).astype(np.uint8)
+        if limb.sum() < 20 or rest.sum() < 20:
+            out.append(LimbColours(np.ones((BINS, BINS), np.float32)))
+            continue
+        p_limb = _histogram(ycc, limb, opts.smooth_bins)
+        p_rest = _histogram(ycc, rest, opts.smooth_bins)
+        remove = (p_rest > opts.ratio * p_limb) & (p_rest > opts.min_share)
+        out.append(LimbColours(np.where(remove, 0.0, 1.0).astype(np.float32)))
+    return out
+
+
+def limb_mask(ycc: U8Array, foreground: U8Array, colours: LimbColours) -> U8Array:
+    """Foreground pixels (0/1) of ``ycc`` (an (h, w, 3) YCrCb image) whose colour the limb keeps."""
+    if not colours.removes_anything:
+        return foreground
+    keep = cv2.calcBackProject([ycc], [1, 2], colours.keep, _RANGES, 1.0)
+    result: U8Array = foreground & keep
+    return result

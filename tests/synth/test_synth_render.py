@@ -1,0 +1,143 @@
+"""The renderer: the arm appears where the camera projects the truth, shadows, determinism, the folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from armtrack.io.setup import load_setup
+from armtrack.io.track_csv import read_table
+from armtrack.synth.primitives import Ellipsoid, RoundCone, Sphere
+from armtrack.synth.sequence import SynthOptions, make_sequence, write_sequence
+
+SMALL = dict(width=160, height=120, background_frames=3, hold_s=0.2, seconds=1.0)
+
+
+def test_round_cone_intersection_and_normal_match_brute_force() -> None:
+    cone = RoundCone(np.array([0.0, 0, 0]), np.array([0.3, 0.1, 0]), 0.05, 0.03, 0)
+    rng = np.random.default_rng(0)
+    origin = np.array([0.1, 0.05, 1.0])
+    dirs = np.array([0.05, 0.0, 0.0]) + rng.normal(0, 0.1, (400, 3)) * [1, 0.5, 0] - origin
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    t = cone.intersect(origin, dirs)
+    hit = np.isfinite(t)
+    assert 50 < hit.sum() < 400
+    # signed distance of the round cone, brute force over the spheres along its axis
+    s = np.linspace(0, 1, 2001)
+    centres = cone.a + s[:, None] * (cone.b - cone.a)
+    radii = cone.ra + s * (cone.rb - cone.ra)
+    pts = origin + dirs[hit] * t[hit, None]
+    sdf = (np.linalg.norm(pts[:, None] - centres[None], axis=2) - radii).min(axis=1)
+    assert np.abs(sdf).max() < 2e-5
+    normals = cone.normal_at(pts)
+    outside = pts + 1e-3 * normals
+    sdf_out = (np.linalg.norm(outside[:, None] - centres[None], axis=2) - radii).min(axis=1)
+    np.testing.assert_allclose(sdf_out, 1e-3, atol=2e-5)
+    for prim in (
+        Sphere(np.zeros(3), 0.1, 0),
+        Ellipsoid(np.zeros(3), np.eye(3), np.array([0.2, 0.1, 0.05]), 0),
+    ):
+        t = prim.intersect(np.array([0.0, 0.0, 1.0]), np.array([[0.0, 0.0, -1.0], [0.0, 0.6, -0.8]]))
+        assert t[0] == pytest.approx(1.0 - {Sphere: 0.1, Ellipsoid: 0.05}[type(prim)], abs=1e-12)
+        assert t[1] == np.inf
+
+
+def test_arm_is_rendered_where_the_camera_projects_the_truth() -> None:
+    seq = make_sequence(SynthOptions(motion="reach", seed=0, noise=0.0, flicker=0.0, **SMALL))
+    rd = seq.renderer
+    cam = seq.setup.camera
+    empty0 = seq.render(0)
+    assert np.array_equal(empty0, seq.render(1))  # nothing moves in the empty room
+    no_person = np.clip(rd.finish(rd.empty, np.random.default_rng(0)), 0, 255)
+    assert np.array_equal(empty0, no_person)
+    without_arm = rd.finish(rd.person, np.random.default_rng(0)).astype(int)
+    checked = 0
+    for i in (seq.motion_start_frame - 1, len(seq) - 1):
+        img = seq.render(i).astype(int)
+        tr = seq.truth
+        fore_mid = 0.5 * (tr.elbow[i] + tr.wrist[i])
+        upper_mid = 0.5 * tr.elbow[i]
+        hand_mid = 0.5 * (tr.wrist[i] + tr.hand[i])
+        uv, front = cam.project(np.stack([fore_mid, upper_mid, hand_mid]))
+        assert front.all()
+        for (x, y), skin in zip(np.round(uv).astype(int), (True, False, True), strict=True):
+            if not (0 <= x < 160 and 0 <= y < 120):
+                continue
+            b, _, r = img[y, x]
+            # the arm covers the body and room there; skin is red-dominant, the sleeve blue
+            if skin:
+                assert np.abs(img[y, x] - without_arm[y, x]).sum() > 40
+            assert (r > b + 20) if skin else (b > r + 20)
+            checked += 1
+    assert checked >= 5
+    # the person is absent in the empty frames and present later: many pixels change
+    assert (np.abs(seq.render(seq.motion_start_frame).astype(int) - empty0).sum(axis=2) > 30).mean() > 0.1
+
+
+def test_shadows_darken_the_room_and_never_brighten_it() -> None:
+    opts = dict(motion="reach", seed=0, noise=0.0, flicker=0.0, **SMALL)
+    on = make_sequence(SynthOptions(shadows=True, **opts))
+    off = make_sequence(SynthOptions(shadows=False, **opts))
+    i = on.motion_start_frame
+    diff = on.render(i).astype(int) - off.render(i).astype(int)
+    assert diff.max() <= 1
+    assert (diff.sum(axis=2) < -60).sum() > 100  # a cast shadow of the person: over 100 px darker
+    # the arm's own shadow moves with the arm
+    a, b = on.renderer.radiance(on.poses(i)), on.renderer.radiance(on.poses(len(on) - 1))
+    mask = np.abs(a - b).sum(axis=2) > 30
+    assert mask.sum() > 50
+
+
+def test_same_seed_same_pixels_and_noise_has_the_requested_size() -> None:
+    a = make_sequence(SynthOptions(seed=7, **SMALL))
+    b = make_sequence(SynthOptions(seed=7, **SMALL))
+    c = make_sequence(SynthOptions(seed=8, **SMALL))
+    i = a.motion_start_frame + 10
+    assert np.array_equal(a.render(i), b.render(i))
+    assert not np.array_equal(a.render(i), c.render(i))
+    # empty frames differ by the noise only: std of the difference is sqrt(2) * 2 grey levels
+    # (gain flicker adds a little on the bright wall)
+    quiet = make_sequence(SynthOptions(seed=7, flicker=0.0, **SMALL))
+    d = quiet.render(0).astype(float) - quiet.render(1).astype(float)
+    assert 2.5 < d.std() < 3.2
+
+
+def test_motion_blur_and_jpeg_options_change_the_frames() -> None:
+    plain = make_sequence(SynthOptions(seed=0, noise=0.0, flicker=0.0, **SMALL))
+    blur = make_sequence(SynthOptions(seed=0, noise=0.0, flicker=0.0, motion_blur=4, **SMALL))
+    jpeg = make_sequence(SynthOptions(seed=0, noise=0.0, flicker=0.0, jpeg_quality=30, **SMALL))
+    speeds = np.linalg.norm(np.diff(plain.truth.hand, axis=0), axis=1)
+    i = int(np.argmax(speeds)) + 1
+    assert len(blur.poses(i) or []) == 4
+    assert np.abs(plain.render(i).astype(int) - blur.render(i).astype(int)).max() > 30
+    d = np.abs(plain.render(i).astype(int) - jpeg.render(i).astype(int))
+    assert 0.5 < d.mean() < 10
+
+
+def test_written_folder_follows_formats(tmp_path: Path) -> None:
+    seq = make_sequence(SynthOptions(motion="repeat", seed=0, **SMALL))
+    out = write_sequence(seq, tmp_path / "seq", progress=False)
+    n = len(seq)
+    assert n == 3 + 6 + 30
+    assert (out / "video.mp4").stat().st_size > 1000
+    pngs = sorted((out / "frames").glob("*.png"))
+    assert len(pngs) == n and pngs[0].name == "000000.png"
+    assert np.array_equal(cv2.imread(str(pngs[5])), seq.render(5))
+    cap = cv2.VideoCapture(str(out / "video.mp4"))
+    count = 0
+    while cap.read()[0]:
+        count += 1
+    cap.release()
+    assert count == n
+    setup = load_setup(out / "setup.toml")
+    assert setup.start is not None and setup.start.frame == 3
+    np.testing.assert_allclose(setup.start.hand, seq.truth.hand[3], atol=1e-9)
+    assert setup.camera.width == 160 and setup.camera.fps == 30.0
+    table = read_table(out / "truth.csv")
+    assert len(table) == n
+    np.testing.assert_array_equal(table.columns["frame"], np.arange(n))
+    np.testing.assert_allclose(table.joint("hand"), seq.truth.hand, atol=1e-6)
+    np.testing.assert_array_equal(table.columns["mark"], seq.truth.mark)
