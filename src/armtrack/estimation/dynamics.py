@@ -1,8 +1,9 @@
 """Arm dynamics: the paper's random walk in joint velocities (white-noise acceleration).
 
-The state is ``[angles (4), angular velocities (4), edge bias (1)]``. The edge bias is how many
-pixels the foreground mask's edges lie outside the model's (thresholding a blurred edge, a
-sleeve thicker than measured); it drifts slowly. Over an interval ``dt`` the angles move
+The state is ``[angles (4), angular velocities (4), edge biases (2)]``. An edge bias is how many
+pixels the foreground mask's edges of a limb (upper arm; forearm with hand) lie outside the
+model's: thresholding a blurred edge, a sleeve thicker than measured, a limb that is no exact
+cone. It drifts slowly. Over an interval ``dt`` the angles move
 by ``velocity * dt`` and the velocities take a random step; the process covariance is the
 exact discretisation of a continuous white acceleration of spectral density ``q``
 (rad^2 / s^3), so it is right for any frame interval, including dropped frames.
@@ -20,8 +21,10 @@ FloatArray = NDArray[np.float64]
 N_ANGLES = 4
 ANGLES = slice(0, N_ANGLES)
 VELOCITIES = slice(N_ANGLES, 2 * N_ANGLES)
-BIAS = 2 * N_ANGLES
-N_STATE = 2 * N_ANGLES + 1
+BIAS_UPPER = 2 * N_ANGLES
+BIAS_FORE = 2 * N_ANGLES + 1
+BIASES = slice(BIAS_UPPER, BIAS_FORE + 1)
+N_STATE = 2 * N_ANGLES + 2
 
 
 @dataclass(frozen=True)
@@ -38,10 +41,10 @@ class Dynamics:
         damping keeps a lost or occluded arm from drifting off.
     """
 
-    accel_density: float = 300.0
+    accel_density: float = 50.0
     velocity_damping: float = 0.0
     #: Random-walk density of the edge bias, px^2/s.
-    bias_density: float = 0.5
+    bias_density: float = 0.0
 
     def transition(self, dt: float) -> FloatArray:
         f = np.eye(N_STATE)
@@ -55,5 +58,5 @@ class Dynamics:
         block = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
         cov = np.zeros((N_STATE, N_STATE))
         cov[: 2 * N_ANGLES, : 2 * N_ANGLES] = np.kron(block, np.eye(N_ANGLES))
-        cov[BIAS, BIAS] = self.bias_density * dt
+        cov[BIASES, BIASES] = np.eye(2) * self.bias_density * dt
         return cov

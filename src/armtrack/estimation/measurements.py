@@ -238,7 +238,7 @@ def merge_by_point(first: Measurements, second: Measurements, use_first: BoolArr
 
 
 def expected_profile(
-    offsets_px: FloatArray, width_px: FloatArray, sigma_px: float, bias_px: float = 0.0
+    offsets_px: FloatArray, width_px: FloatArray, sigma_px: float, bias_px: float | FloatArray = 0.0
 ) -> tuple[FloatArray, FloatArray]:
     """Blurred silhouette of a band at signed distances from its edge, and its bias derivative.
 
@@ -300,9 +300,14 @@ class Measurements:
 
 
 def measure(
-    geometry: ContourGeometry, level: BlurLevel, options: MeasurementOptions, *, bias_px: float = 0.0
+    geometry: ContourGeometry,
+    level: BlurLevel,
+    options: MeasurementOptions,
+    *,
+    bias_px: float | FloatArray = 0.0,
 ) -> Measurements:
-    """Sample ``level`` across the contour ``geometry`` whose edges the mask widens by ``bias_px``."""
+    """Sample ``level`` across the contour ``geometry`` whose edges the mask widens by ``bias_px``
+    (one number, or one per contour point)."""
     offsets = np.asarray(options.offsets, dtype=float) * level.sigma_px  # (S,)
     n = len(geometry.uv_px)
     s_count = len(offsets)
@@ -310,7 +315,8 @@ def measure(
     pts = pts.reshape(-1, 2)
     value, grad, inside = sample(level, pts)
     idx = np.repeat(np.arange(n), s_count)
-    expected, d_bias = expected_profile(np.tile(offsets, n), geometry.width_px[idx], level.sigma_px, bias_px)
+    bias = np.broadcast_to(np.asarray(bias_px, dtype=float), (n,))[idx]
+    expected, d_bias = expected_profile(np.tile(offsets, n), geometry.width_px[idx], level.sigma_px, bias)
     jac = np.einsum("mi,mip->mp", grad, geometry.d_uv_d_angles[idx])
     valid = inside & geometry.valid[idx]
     # an edge seen by the level has a gradient of about phi'(0)/sigma = 0.4/sigma per pixel
@@ -349,3 +355,71 @@ def _edge_consistent(
     ok = (rms < options.edge_fit_tol) & (np.abs(shift) < options.max_shift_sigma * sigma_px)
     result: BoolArray = ok[idx]
     return result
+
+
+@dataclass(frozen=True, eq=False)
+class EdgeSearch:
+    """Edges found by searching along the normal of contour points the samples cannot see.
+
+    Attributes
+    ----------
+    point : (K,) int array
+        Contour point of each found edge.
+    shift_px : (K,) array
+        Signed distance along the outward normal from the model's edge to the mask's 0.5 level.
+    jacobian : (K, 4) array
+        d(model edge position along the normal) / d(chart angles).
+    """
+
+    point: NDArray[np.intp]
+    shift_px: FloatArray
+    jacobian: FloatArray
+
+
+def search_edges(
+    geometry: ContourGeometry,
+    level: BlurLevel,
+    measurements: Measurements,
+    *,
+    reach_px: float,
+    points: BoolArray,
+) -> EdgeSearch:
+    """Look along the normal of each chosen contour point whose samples all lie in a flat region.
+
+    A point whose samples are all inside the mask (the hand tip short of the real tip) searches
+    outward for the mask's edge; one whose samples are all outside (the limb has moved away)
+    searches both ways for the nearest edge with the right orientation. This widens the capture
+    range beyond the blur of the coarsest level for the points that most need it.
+    """
+    n = len(geometry.uv_px)
+    m = measurements
+    flat = np.bincount(m.contour_index, weights=m.informative.astype(float), minlength=n) == 0
+    inside = np.bincount(m.contour_index, weights=(m.measured > 0.5).astype(float), minlength=n)
+    count = np.bincount(m.contour_index, minlength=n)
+    all_in = flat & (inside == count) & geometry.valid & points
+    all_out = flat & (inside == 0) & geometry.valid & points
+    chosen = np.nonzero(all_in | all_out)[0]
+    empty = EdgeSearch(np.empty(0, np.intp), np.empty(0), np.empty((0, N_ANGLES)))
+    if len(chosen) == 0:
+        return empty
+    step = max(1.0, level.sigma_px / 2.0)
+    offsets = np.arange(-reach_px, reach_px + step, step)
+    pts = geometry.uv_px[chosen, None, :] + offsets[None, :, None] * geometry.normal_px[chosen, None, :]
+    value, _, ok = sample(level, pts.reshape(-1, 2))
+    prof = np.where(ok, value, np.nan).reshape(len(chosen), len(offsets))
+    # an outward edge: the profile falls through 0.5 between consecutive offsets
+    falls = (prof[:, :-1] >= 0.5) & (prof[:, 1:] < 0.5)
+    frac = (prof[:, :-1] - 0.5) / np.maximum(prof[:, :-1] - prof[:, 1:], 1e-6)
+    crossing = offsets[:-1][None, :] + frac * step
+    dist = np.where(falls, np.abs(crossing), np.inf)
+    # points inside the mask only look outward
+    dist = np.where(all_in[chosen][:, None] & (crossing < 0), np.inf, dist)
+    best = np.argmin(dist, axis=1)
+    found = np.isfinite(dist[np.arange(len(chosen)), best])
+    if not found.any():
+        return empty
+    rows = np.arange(len(chosen))[found]
+    pts_found = chosen[found]
+    shift = crossing[rows, best[found]]
+    jac = np.einsum("ni,nip->np", geometry.normal_px[pts_found], geometry.d_uv_d_angles[pts_found])
+    return EdgeSearch(pts_found, shift, jac)

@@ -7,7 +7,8 @@ positions of every joint, vectorised over frames. Units and axes are the file's 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,18 @@ from armtrack.errors import UserError
 FloatArray = NDArray[np.float64]
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
+
+#: Clips whose header ``Frame Time`` is known to be wrong: (CMU trial, frame count, header frame
+#: time) -> true frame time, s. The CMU database has trials captured at 60 Hz that BVH conversions
+#: label 120 Hz. 141_16 (wave hello, 299 frames) is one: at its 120 Hz header the wrist flaps
+#: +-48 deg at 4.8 Hz, the arm rises from the side to overhead in 0.2 s and the hips sway at
+#: 0.8 m/s; at 60 Hz that is a 2.4 Hz wave, a 0.4 s raise and 0.4 m/s (the repository it comes
+#: from doubles its frames to splice it into a 120 Hz walk).
+FRAME_TIME_FIXES: dict[tuple[str, int, float], float] = {("141_16", 299, 1.0 / 120.0): 1.0 / 60.0}
+
+#: A leading frame whose joints jump faster than this (body sizes per second, relative to the
+#: root) is a bind pose (T-pose) prepended by a conversion, not motion.
+BIND_JUMP_SIZES_PER_S = 20.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,6 +79,55 @@ class BvhClip:
 
     def has(self, name: str) -> bool:
         return name in self.names
+
+    def frames_from(self, first: int) -> BvhClip:
+        """The clip without its first ``first`` frames."""
+        return replace(self, motion=self.motion[first:])
+
+    def with_frame_time(self, frame_time_s: float) -> BvhClip:
+        """The same frames played at ``frame_time_s`` seconds per frame."""
+        return replace(self, frame_time_s=float(frame_time_s))
+
+
+def cmu_trial(path: Path | None) -> str | None:
+    """The CMU trial id (``"141_16"``) in a file name like ``cmu_141_16_wave_hello.bvh``, or None."""
+    if path is None:
+        return None
+    m = re.search(r"(?<![0-9])([0-9]{1,3})_([0-9]{2})(?![0-9])", path.stem)
+    return None if m is None else f"{int(m.group(1)):02d}_{m.group(2)}"
+
+
+def true_frame_time_s(clip: BvhClip) -> float:
+    """The clip's frame time, corrected from :data:`FRAME_TIME_FIXES` where its header is known wrong."""
+    trial = cmu_trial(clip.path)
+    for (fix_trial, n_frames, header_s), true_s in FRAME_TIME_FIXES.items():
+        if trial == fix_trial and clip.n_frames == n_frames and abs(clip.frame_time_s - header_s) < 1e-5:
+            return true_s
+    return clip.frame_time_s
+
+
+def bind_pose_frames(clip: BvhClip, *, max_check: int = 3) -> int:
+    """How many leading frames are a bind pose (e.g. the T-pose CMU conversions put in frame 0).
+
+    A leading frame counts when some joint, relative to the root, jumps from it to the next
+    frame faster than :data:`BIND_JUMP_SIZES_PER_S` body sizes per second and more than 5 times
+    faster than any joint moves in the clip's next second: a real first frame never does.
+    """
+    n_check = min(clip.n_frames, max_check + 1 + int(round(1.0 / clip.frame_time_s)))
+    if n_check < 3:
+        return 0
+    pts = forward_kinematics(clip, np.arange(n_check))
+    rel = pts - pts[:, :1]
+    size = float(np.mean(np.linalg.norm(rel[-1], axis=1))) + 1e-12
+    step = np.linalg.norm(np.diff(rel, axis=0), axis=2).max(axis=1) / size / clip.frame_time_s  # (n-1,)
+    first = 0
+    while first < max_check and first + 2 < n_check:
+        rest = float(step[first + 1 :].max())
+        if step[first] > BIND_JUMP_SIZES_PER_S and step[first] > 5.0 * rest:
+            first += 1
+        else:
+            break
+    return first
 
 
 def parse_bvh(text: str, path: Path | None = None) -> BvhClip:
@@ -171,12 +233,23 @@ def parse_bvh(text: str, path: Path | None = None) -> BvhClip:
     )
 
 
-def load_bvh(path: str | Path) -> BvhClip:
-    """Read and parse a BVH file (UserError if missing or malformed)."""
+def load_bvh(path: str | Path, *, fps: float | None = None) -> BvhClip:
+    """Read and parse a BVH file (UserError if missing or malformed).
+
+    Parameters
+    ----------
+    path : str or Path
+    fps : float, optional
+        The motion's true frame rate, Hz, overriding the file's ``Frame Time``. By default the
+        header is used, corrected for the files listed in :data:`FRAME_TIME_FIXES`.
+    """
     path = Path(path)
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise UserError(f"{path}: BVH frame rate must be positive, got {fps}")
     if not path.is_file():
         raise UserError(f"{path}: BVH file not found")
-    return parse_bvh(path.read_text(encoding="utf-8", errors="replace"), path)
+    clip = parse_bvh(path.read_text(encoding="utf-8", errors="replace"), path)
+    return clip.with_frame_time(1.0 / fps if fps is not None else true_frame_time_s(clip))
 
 
 def _axis_rotations(axis: int, angles_rad: FloatArray) -> FloatArray:

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from armtrack.errors import UserError
 from armtrack.geometry.arm import ArmShape
 from armtrack.geometry.camera import Camera
-from armtrack.synth.bvh import BvhClip, forward_kinematics
+from armtrack.synth.bvh import BvhClip, bind_pose_frames, forward_kinematics
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -151,8 +151,11 @@ def limit_flexion(
     over = flex > max_rad
     if not np.any(over):
         return fore_dir
-    # rotate in the plane of the two segments to exactly max_rad
-    perp = _unit(fore_dir - cos[:, None] * upper_dir)
+    # rotate in the plane of the two segments to exactly max_rad; a forearm folded right back onto
+    # the upper arm has no such plane, so take the one through a relaxed elbow's bend direction
+    perp = fore_dir - cos[:, None] * upper_dir
+    fallback = np.cross(upper_dir, np.array([0.0, 1.0, 0.0]))
+    perp = _unit(np.where(np.linalg.norm(perp, axis=1, keepdims=True) > 1e-6, perp, fallback))
     fixed = math.cos(max_rad) * upper_dir + math.sin(max_rad) * perp
     return np.where(over[:, None], fixed, fore_dir)
 
@@ -279,10 +282,11 @@ class Motion:
 
 
 def start_states(shape: ArmShape) -> ArmStates:
-    """The default held start pose: upper arm down and a little out, forearm forward and across the belly."""
+    """The default held start pose, a relaxed 'ready' pose: upper arm down and a little out and
+    forward, forearm forward and a little out, the hand clear of the body in the image."""
     lat = shape.side_sign
-    up = _unit(np.array([[0.25, 0.22 * lat, -0.94]]))
-    fo = _unit(np.array([[0.62, -0.78 * lat, 0.08]]))
+    up = _unit(np.array([[0.15, 0.25 * lat, -0.96]]))
+    fo = _unit(np.array([[0.85, 0.3 * lat, 0.1]]))
     return ArmStates(up, fo, fo.copy(), np.array([-1], dtype=np.int64))
 
 
@@ -602,18 +606,52 @@ def body_frames(
     return np.stack([forward, left, up], axis=1)
 
 
+#: Cut-off (-3 dB) of the low-pass applied to a clip's arm directions, Hz of natural time: above
+#: the arm's own movements (below ~6 Hz), below the markers' frame-to-frame jitter.
+MOCAP_CUTOFF_HZ = 8.0
+
+
 @dataclass(frozen=True, eq=False)
 class Retargeted:
-    """A clip's arm directions in the body frame (= world frame of FORMATS.md), at the clip's rate."""
+    """A clip's arm directions in the body frame (= world frame of FORMATS.md), at the clip's rate.
+
+    ``skipped`` leading frames of the file (a bind pose) are not part of the motion.
+    """
 
     upper_dir: FloatArray  # (F, 3)
     fore_dir: FloatArray
     hand_dir: FloatArray
     frame_time_s: float
+    skipped: int = 0
 
 
-def retarget(clip: BvhClip, side: str) -> Retargeted:
+def lowpass_directions(dirs: FloatArray, frame_time_s: float, cutoff_hz: float) -> FloatArray:
+    """Zero-phase Gaussian low-pass of (F, 3) unit directions along time, renormalised.
+
+    The Gaussian's -3 dB point is ``cutoff_hz``; the ends are padded by reflection, so a
+    clip's first and last frames keep their place and the filter adds no lag.
+    """
+    sigma = 0.1325 / (cutoff_hz * frame_time_s)  # frames; exp(-2 pi^2 sigma^2 f^2) = 1/sqrt(2) at f_c
+    half = int(math.ceil(3.0 * sigma))
+    if half < 1 or len(dirs) < 2:
+        return dirs
+    x = np.arange(-half, half + 1, dtype=float)
+    kernel = np.exp(-0.5 * (x / sigma) ** 2)
+    kernel /= kernel.sum()
+    pad = min(half, len(dirs) - 1)
+    padded = np.pad(dirs, ((pad, pad), (0, 0)), mode="reflect")
+    if pad < half:  # a clip shorter than the kernel: hold its ends
+        padded = np.pad(padded, ((half - pad, half - pad), (0, 0)), mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(padded, len(kernel), axis=0)  # (F, 3, K)
+    return _unit(windows @ kernel)
+
+
+def retarget(clip: BvhClip, side: str, *, cutoff_hz: float = MOCAP_CUTOFF_HZ) -> Retargeted:
     """Shoulder-elbow, elbow-wrist and wrist-hand directions of ``side`` in the body's own frame.
+
+    Leading bind-pose frames (the T-pose of CMU conversions) are dropped, and the directions
+    are low-passed at ``cutoff_hz`` (natural time) so that resampling to the video rate does not
+    alias the markers' jitter into the motion.
 
     Raises
     ------
@@ -630,23 +668,31 @@ def retarget(clip: BvhClip, side: str) -> Retargeted:
             "RightHand, ...) or the CC rig (CC_Base_R_Upperarm, ...)"
         )
     side_sign = -1.0 if side == "right" else 1.0
+    skipped = bind_pose_frames(clip)
+    clip = clip.frames_from(skipped)
     pts = forward_kinematics(clip)
     sh, el, wr, hd, other, neck, hips = (pts[:, clip.index(n)] for n in joints)
     rot = body_frames(sh, other, neck, hips, side_sign)
 
     def to_body(v: FloatArray) -> FloatArray:
-        return _unit(np.einsum("fij,fj->fi", rot, v))
+        return lowpass_directions(_unit(np.einsum("fij,fj->fi", rot, v)), clip.frame_time_s, cutoff_hz)
 
-    return Retargeted(to_body(el - sh), to_body(wr - el), to_body(hd - wr), clip.frame_time_s)
+    return Retargeted(to_body(el - sh), to_body(wr - el), to_body(hd - wr), clip.frame_time_s, skipped)
 
 
 def mocap_motion(
     clip: BvhClip, shape: ArmShape, *, speed: float, start_time_s: float, max_bend_rad: float
 ) -> Motion:
-    """Play the retargeted clip from ``start_time_s`` at ``speed``, ping-ponging past its end."""
+    """Play the retargeted clip from ``start_time_s`` at ``speed``, ping-ponging past its end.
+
+    Clip time 0 is its first frame of motion (after any bind pose); the start pose held before
+    the motion is the clip's pose at ``start_time_s``, the motion's pose at t = 0.
+    """
     rt = retarget(clip, shape.side)
     n = len(rt.upper_dir)
     duration = (n - 1) * rt.frame_time_s
+    if n < 2:
+        raise UserError(f"{clip.path or '<bvh>'}: a mocap clip needs at least 2 frames of motion, got {n}")
     if not 0.0 <= start_time_s < duration:
         raise UserError(
             f"synth: --start-time must be in [0, {duration:.2f}) s for {clip.path}, got {start_time_s}"

@@ -16,8 +16,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from armtrack.estimation.dynamics import BIAS, N_ANGLES, N_STATE, Dynamics
-from armtrack.estimation.filter import Gaussian, information_update, predict, symmetrise
+from armtrack.estimation.constraints import BodyLimits, constraint_rows
+from armtrack.estimation.dynamics import BIAS_FORE, BIAS_UPPER, BIASES, N_ANGLES, N_STATE, VELOCITIES, Dynamics
+from armtrack.estimation.filter import Gaussian, Update, information_update, predict, symmetrise
 from armtrack.estimation.measurements import (
     ContourGeometry,
     MeasurementOptions,
@@ -27,6 +28,7 @@ from armtrack.estimation.measurements import (
     measure,
     merge_by_point,
     outline_polylines,
+    search_edges,
 )
 from armtrack.geometry.arm import (
     ArmChart,
@@ -38,6 +40,7 @@ from armtrack.geometry.arm import (
 )
 from armtrack.geometry.camera import Camera
 from armtrack.io.setup import Setup
+from armtrack.tracking.acquire import AcquireOptions, propose_poses
 from armtrack.tracking.result import FrameResult
 from armtrack.vision.background import BackgroundLearner, BackgroundModel, BackgroundOptions, classify
 from armtrack.vision.colour import ColourOptions, LimbColours, learn_limb_colours, limb_mask
@@ -67,18 +70,42 @@ class TrackerOptions:
     """
 
     background: BackgroundOptions = field(default_factory=BackgroundOptions)
+    #: Where the body leaves room for the arm (None: no constraints, as in the paper).
+    body: BodyLimits | None = field(default_factory=BodyLimits)
     #: Colour models per limb (None: the paper's plain foreground mask).
     colour: ColourOptions | None = field(default_factory=ColourOptions)
     measurement: MeasurementOptions = field(default_factory=MeasurementOptions)
     dynamics: Dynamics = field(default_factory=Dynamics)
     levels: tuple[int, ...] = (4, 2, 1)
     robust_scale: float = 2.5
-    initial_angle_std: float = 0.05
+    #: Global search for the arm when there is no start pose or the track is lost (None: never,
+    #: as in the paper).
+    acquire: AcquireOptions | None = field(default_factory=AcquireOptions)
+    #: Search on every n-th frame while lost (a search costs tens of milliseconds).
+    search_every: int = 2
+    #: A found pose is taken when at least this share of its contour agrees with the image.
+    reacquire_support: float = 0.65
+    #: ... and when at least this many of its contour points agree.
+    reacquire_points: int = 10
+    #: Prior standard deviation of the angles around a found pose, rad.
+    search_angle_std: float = 0.1
+    #: The fine level alone is trusted when at least this share of the judged contour agrees.
+    accept_support: float = 0.7
+    initial_angle_std: float = 0.02
     initial_velocity_std: float = 0.3
     lose_support: float = 0.35
     lose_frames: int = 6
     max_elbow_flexion: float = math.radians(160.0)
     initial_bias_std_px: float = 1.0
+    #: How many independent measurements the samples across one contour point are worth.
+    correlation_factor: float = 2.0
+    #: Relative weight of the hand-tip samples (the model has no hand shape).
+    hand_tip_weight: float = 0.3
+    #: How far (pixels) to search along the forearm axis for the hand tip when the samples
+    #: around the predicted tip see no edge (0 turns the search off).
+    search_px: float = 60.0
+    #: Standard deviation of a searched edge position, pixels.
+    search_sigma_px: float = 4.0
     #: Fill ``FrameResult.outline_uv_px`` (for displays; costs about a millisecond a frame).
     want_outline: bool = False
     default_fps: float = 30.0
@@ -107,6 +134,7 @@ class Tracker:
         self.background: BackgroundModel | None = None
         self._track: _Track | None = None
         self._status = "init"
+        self._searches = 0
 
     # ------------------------------------------------------------------ background
     def learn_background(self, frame_bgr: NDArray[np.uint8]) -> None:
@@ -129,13 +157,91 @@ class Tracker:
             if self._learner.count == 0:
                 return FrameResult(frame, time_s, "init", "no background frames")
             self.finish_background()
+        start = self.setup.start
         if self._track is None:
-            start = self.setup.start
-            if start is None or not start.has_pose or frame < start.frame:
-                return FrameResult(frame, time_s, "init", "waiting for the start pose")
-            self._track = self._initial_track(frame_bgr, time_s)
-            return self._step(frame_bgr, time_s, frame, first=True)
+            if start is not None and frame < start.frame:
+                return FrameResult(frame, time_s, "init", "waiting for the person")
+            if start is not None and start.has_pose:
+                self._track = self._initial_track(frame_bgr, time_s)
+                return self._step(frame_bgr, time_s, frame, first=True)
+            return self._search(frame_bgr, time_s, frame, status="init")
+        if self._track.bad_frames >= self.options.lose_frames:
+            return self._search(frame_bgr, time_s, frame, status="lost")
         return self._step(frame_bgr, time_s, frame, first=False)
+
+    # ------------------------------------------------------------------ global search
+    def _search(self, frame_bgr: NDArray[np.uint8], time_s: float, frame: int, *, status: str) -> FrameResult:
+        """Look for the arm anywhere in the frame; start tracking again where it is found."""
+        opts = self.options
+        assert self.background is not None
+        old = self._track
+        self._searches += 1
+        reason = "searching for the arm" if status == "lost" else "looking for the arm"
+        if opts.acquire is None or (self._searches - 1) % opts.search_every != 0:
+            return FrameResult(frame, time_s, status, reason)
+        t0 = time.perf_counter()
+        full = (0, 0, self.camera.width, self.camera.height)
+        colours = old.colours if old is not None else None
+        fg = classify(self.background, frame_bgr)
+        if int(fg.mask.sum()) < 50:
+            return FrameResult(frame, time_s, status, "no foreground in view")
+        masks = [fg.mask, fg.mask] if colours is None else [limb_mask(fg.ycc, fg.mask, c) for c in colours]
+        levels = _Levels(masks[0], masks[1], opts.levels, (0, 0))
+        coarse_u, coarse_f = levels.get(0)
+        proposals = propose_poses(
+            self.camera,
+            self.setup.arm,
+            coarse_u,
+            coarse_f,
+            limits=opts.body,
+            options=opts.acquire,
+            max_flexion=opts.max_elbow_flexion,
+        )
+        best: tuple[float, _Track, Measurements] | None = None
+        bias = old.state.mean[BIASES] if old is not None else np.zeros(2)
+        for _score, pose in proposals:
+            cand = self._fresh_track(pose, time_s, bias, colours, angle_std=opts.search_angle_std)
+            post, meas, _, _ = self._iterate(cand.chart, cand.state, None, levels)
+            if post is None or meas is None:
+                continue
+            support, judged = _support(meas)
+            # the pose that explains the most of its contour wins: a limb hidden in a flat region
+            # (inside the torso) explains nothing, however well the rest agrees
+            agree = support * judged
+            if judged < 6 or support < opts.reacquire_support:
+                continue
+            if best is None or agree > best[0]:
+                chart, state = _recentred(cand.chart, post)
+                best = (agree, _Track(chart, state, time_s, 0, colours), meas)
+        ms = {"search": (time.perf_counter() - t0) * 1e3}
+        del full
+        if best is None or best[0] < opts.reacquire_points:
+            return FrameResult(frame, time_s, status, reason, stage_ms=ms)
+        _, track, meas = best
+        support, _ = _support(meas)
+        if track.colours is None and opts.colour is not None:
+            pose, _, _ = pose_from_angles(track.chart, track.state.mean[:N_ANGLES])
+            track.colours = self._learn_colours(frame_bgr, pose)
+        self._track = track
+        self._searches = 0
+        return self._result(frame, time_s, "tracking", f"found the arm ({support:.0%} agrees)", track.chart, track.state, meas, ms)
+
+    def _fresh_track(
+        self,
+        pose: ArmPose,
+        time_s: float,
+        bias: FloatArray,
+        colours: tuple[LimbColours, LimbColours] | None,
+        *,
+        angle_std: float,
+    ) -> _Track:
+        opts = self.options
+        cov = np.diag(
+            [angle_std**2] * N_ANGLES + [opts.initial_velocity_std**2] * N_ANGLES + [opts.initial_bias_std_px**2] * 2
+        )
+        mean = np.zeros(N_STATE)
+        mean[BIASES] = bias
+        return _Track(ArmChart.at(pose), Gaussian(mean, cov), time_s, 0, colours)
 
     def _initial_track(self, frame_bgr: NDArray[np.uint8], time_s: float) -> _Track:
         start = self.setup.start
@@ -145,7 +251,7 @@ class Tracker:
         cov = np.diag(
             [opts.initial_angle_std**2] * N_ANGLES
             + [opts.initial_velocity_std**2] * N_ANGLES
-            + [opts.initial_bias_std_px**2]
+            + [opts.initial_bias_std_px**2] * 2
         )
         chart = ArmChart.at(pose)
         return _Track(chart, Gaussian(np.zeros(N_STATE), cov), time_s, colours=self._learn_colours(frame_bgr, pose))
@@ -190,16 +296,12 @@ class Tracker:
         if roi is None:
             return self._lose(frame, time_s, track, prior, "the predicted arm left the image", {})
         fg = classify(self.background, frame_bgr, roi=roi)
-        origin = (roi[0], roi[1])
         masks = [fg.mask, fg.mask]
         if track.colours is not None:
             masks = [limb_mask(fg.ycc, fg.mask, c) for c in track.colours]
-        upper_levels = [blur_level(masks[0], factor=f, origin_px=origin) for f in opts.levels]
-        fore_levels = (
-            upper_levels if masks[1] is masks[0] else [blur_level(masks[1], factor=f, origin_px=origin) for f in opts.levels]
-        )
+        levels = _Levels(masks[0], masks[1], opts.levels, (roi[0], roi[1]))
         t2 = time.perf_counter()
-        post, meas, geom_last, t_meas = self._iterate(track.chart, prior, geom, upper_levels, fore_levels)
+        post, meas, geom_last, t_meas = self._iterate(track.chart, prior, geom, levels)
         t3 = time.perf_counter()
         stage_ms = {
             "preprocess": (t2 - t1) * 1e3,
@@ -209,6 +311,7 @@ class Tracker:
         if post is None or meas is None:
             return self._lose(frame, time_s, track, prior, "the update was singular", stage_ms)
         support, judged = _support(meas)
+        (up_support, up_judged), (fo_support, fo_judged) = _limb_support(meas, opts.measurement.points_per_edge)
         reason = ""
         if judged < 4:
             track.bad_frames += 1
@@ -216,6 +319,12 @@ class Tracker:
         elif support < opts.lose_support:
             track.bad_frames += 1
             reason = f"only {support:.0%} of the contour agrees with the image"
+        elif fo_judged >= 3 and fo_support < opts.lose_support:
+            track.bad_frames += 1
+            reason = f"only {fo_support:.0%} of the forearm agrees with the image"
+        elif up_judged >= 3 and up_support < opts.lose_support:
+            track.bad_frames += 1
+            reason = f"only {up_support:.0%} of the upper arm agrees with the image"
         else:
             track.bad_frames = 0
         post = _apply_joint_limits(track.chart, post, opts.max_elbow_flexion)
@@ -229,39 +338,108 @@ class Tracker:
         self,
         chart: ArmChart,
         prior: Gaussian,
-        geom: ContourGeometry,
-        upper_levels: list[BlurLevel],
-        fore_levels: list[BlurLevel],
+        geom: ContourGeometry | None,
+        levels: _Levels,
     ) -> tuple[Gaussian | None, Measurements | None, ContourGeometry, float]:
-        """Coarse-to-fine iterated EKF updates; returns the posterior, the last measurements."""
+        """Iterated EKF updates; returns the posterior and the last measurements.
+
+        The paper's single fine level first: where the prediction is close, its samples see the
+        edges and two Gauss-Newton steps finish the job. Where too little of the contour agrees
+        (a fast move, a poor prediction), the blur pyramid is walked coarse to fine from the prior,
+        each level re-linearising at the previous level's estimate, then the fine level again.
+        """
         opts = self.options
-        sigma_v = opts.measurement.value_sigma
-        x_i = prior.mean
-        post: Gaussian | None = None
-        meas: Measurements | None = None
+        fine = len(opts.levels) - 1
         t_meas = 0.0
+        if geom is None:
+            geom = contour_geometry(self.camera, self.setup.arm, chart, prior.mean[:N_ANGLES], opts.measurement)
+        upd, meas, geom, dt = self._level_update(chart, prior, prior.mean, geom, levels, fine, search=True)
+        t_meas += dt
+        if upd is None:
+            return None, None, geom, t_meas
+        support, judged = _support(meas)
+        if support >= opts.accept_support and judged >= 4:
+            schedule = [fine]
+        else:
+            schedule = list(range(fine + 1)) + [fine] if fine > 0 else [fine]
+            upd = None
+        x_i = prior.mean if upd is None else upd.state.mean
+        for k, level in enumerate(schedule):
+            g = geom if (k == 0 and upd is None) else None
+            upd, meas, geom, dt = self._level_update(
+                chart, prior, x_i, g, levels, level, search=(k == 0 and upd is None)
+            )
+            t_meas += dt
+            if upd is None:
+                return None, None, geom, t_meas
+            x_i = upd.state.mean
+        assert upd is not None
+        return upd.state, meas, geom, t_meas
+
+    def _level_update(
+        self,
+        chart: ArmChart,
+        prior: Gaussian,
+        x_i: FloatArray,
+        geom: ContourGeometry | None,
+        levels: _Levels,
+        level: int,
+        *,
+        search: bool,
+    ) -> tuple[Update | None, Measurements, ContourGeometry, float]:
+        """One update with the samples of one pyramid level, linearised at ``x_i``."""
+        opts = self.options
+        ts = time.perf_counter()
+        if geom is None:
+            geom = contour_geometry(self.camera, self.setup.arm, chart, x_i[:N_ANGLES], opts.measurement)
         upper_points = np.zeros(len(geom.uv_px), dtype=bool)
         upper_points[: 2 * opts.measurement.points_per_edge] = True
-        for k, (level_u, level_f) in enumerate(zip(upper_levels, fore_levels, strict=True)):
-            ts = time.perf_counter()
-            if k > 0:
-                geom = contour_geometry(self.camera, self.setup.arm, chart, x_i[:N_ANGLES], opts.measurement)
-            bias = float(x_i[BIAS])
-            meas = measure(geom, level_u, opts.measurement, bias_px=bias)
-            if level_f is not level_u:
-                meas = merge_by_point(meas, measure(geom, level_f, opts.measurement, bias_px=bias), upper_points)
-            t_meas += time.perf_counter() - ts
-            h = np.zeros((len(meas.residual), N_STATE))
-            h[:, :N_ANGLES] = meas.jacobian
-            h[:, BIAS] = -meas.d_expected_d_bias
-            scaled = meas.residual / (opts.robust_scale * sigma_v)
-            weights = np.where(meas.informative, 1.0 / (sigma_v**2 * (1.0 + scaled * scaled)), 0.0)
-            upd = information_update(prior, meas.residual, h, weights, linearised_at=x_i)
-            if not upd.ok or not np.all(np.isfinite(upd.state.mean)):
-                return None, None, geom, t_meas
-            post = upd.state
-            x_i = post.mean
-        return post, meas, geom, t_meas
+        bias = np.where(upper_points, x_i[BIAS_UPPER], x_i[BIAS_FORE])
+        level_u, level_f = levels.get(level)
+        meas = measure(geom, level_u, opts.measurement, bias_px=bias)
+        meas_f = meas
+        if level_f is not level_u:
+            meas_f = measure(geom, level_f, opts.measurement, bias_px=bias)
+            meas = merge_by_point(meas, meas_f, upper_points)
+        dt = time.perf_counter() - ts
+        sigma_v = opts.measurement.value_sigma
+        h = np.zeros((len(meas.residual), N_STATE))
+        h[:, :N_ANGLES] = meas.jacobian
+        upper_sample = upper_points[meas.contour_index]
+        h[:, BIAS_UPPER] = np.where(upper_sample, -meas.d_expected_d_bias, 0.0)
+        h[:, BIAS_FORE] = np.where(upper_sample, 0.0, -meas.d_expected_d_bias)
+        # the samples across one contour point share its errors (the blur correlates them, and
+        # the limb's true shape departs from a cone along whole stretches): each point counts as
+        # about one measurement, the hand tip (whose shape the model ignores) as less
+        point_weight = np.full(len(geom.uv_px), opts.correlation_factor / len(opts.measurement.offsets))
+        point_weight[-1] *= opts.hand_tip_weight
+        scaled = meas.residual / (opts.robust_scale * sigma_v)
+        weights = np.where(meas.informative, 1.0 / (sigma_v**2 * (1.0 + scaled * scaled)), 0.0)
+        weights = weights * point_weight[meas.contour_index]
+        residual = meas.residual
+        if search and opts.search_px > 0:
+            search_pts = np.zeros(len(geom.uv_px), dtype=bool)
+            search_pts[-1] = True  # the hand tip: its place along the axis is what the samples miss
+            found = search_edges(geom, level_f, meas_f, reach_px=opts.search_px, points=search_pts)
+            if len(found.point):
+                h_s = np.zeros((len(found.point), N_STATE))
+                h_s[:, :N_ANGLES] = found.jacobian
+                h_s[:, BIAS_FORE] = 1.0
+                h = np.vstack([h, h_s])
+                residual = np.concatenate([residual, found.shift_px - x_i[BIAS_FORE]])
+                weights = np.concatenate([weights, np.full(len(found.point), 1.0 / opts.search_sigma_px**2)])
+        if opts.body is not None:
+            c_res, c_jac = constraint_rows(self.setup.arm, chart, x_i[:N_ANGLES], opts.body)
+            if len(c_res):
+                h_c = np.zeros((len(c_res), N_STATE))
+                h_c[:, :N_ANGLES] = c_jac
+                h = np.vstack([h, h_c])
+                residual = np.concatenate([residual, c_res])
+                weights = np.concatenate([weights, np.full(len(c_res), 1.0 / opts.body.sigma_m**2)])
+        upd = information_update(prior, residual, h, weights, linearised_at=x_i)
+        if not upd.ok or not np.all(np.isfinite(upd.state.mean)):
+            return None, meas, geom, dt
+        return upd, meas, geom, dt
 
     def _lose(
         self,
@@ -289,6 +467,9 @@ class Tracker:
         meas: Measurements | None,
         stage_ms: dict[str, float],
     ) -> FrameResult:
+        if status == "lost":
+            # what the filter holds now is not to be trusted: leave the positions unknown
+            return FrameResult(frame, time_s, status, reason, stage_ms=stage_ms)
         arm = self.setup.arm
         pose, _, _ = pose_from_angles(chart, state.mean[:N_ANGLES])
         from armtrack.geometry.arm import joint_positions_with_jacobian
@@ -315,13 +496,32 @@ class Tracker:
             wrist_world=joints.wrist,
             hand_world=joints.hand,
             angles=angles,
-            velocities=state.mean[N_ANGLES:BIAS].copy(),
+            velocities=state.mean[VELOCITIES].copy(),
             hand_std_world=np.sqrt(np.maximum(np.diag(hand_cov), 0.0)),
             nis=nis,
             outline_uv_px=outline_polylines(self.camera, arm, joints) if self.options.want_outline else [],
             samples_uv_px=samples,
             stage_ms=stage_ms,
         )
+
+
+class _Levels:
+    """The blur pyramid of both limb masks, each level made when first asked for."""
+
+    def __init__(self, upper: NDArray[np.uint8], fore: NDArray[np.uint8], factors: tuple[int, ...], origin: tuple[int, int]):
+        self._masks = (upper, fore)
+        self._factors = factors
+        self._origin = origin
+        self._made: dict[int, tuple[BlurLevel, BlurLevel]] = {}
+
+    def get(self, level: int) -> tuple[BlurLevel, BlurLevel]:
+        if level not in self._made:
+            f = self._factors[level]
+            up = blur_level(self._masks[0], factor=f, origin_px=self._origin)
+            same = self._masks[1] is self._masks[0]
+            fo = up if same else blur_level(self._masks[1], factor=f, origin_px=self._origin)
+            self._made[level] = (up, fo)
+        return self._made[level]
 
 
 def _roi(
@@ -347,24 +547,41 @@ def _roi(
     return x0, y0, x1, y1
 
 
-def _support(meas: Measurements) -> tuple[float, int]:
-    """Share of the judged contour points whose samples agree with the model, and how many were
-    judged. A point inside a larger foreground region (the torso behind the arm) is not judged."""
+def _point_agreement(meas: Measurements) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Per contour point: is it judged (some of its samples see something other than a flat
+    region of foreground, such as the torso behind the arm), and does it agree with the model?"""
     n = int(meas.contour_index.max()) + 1 if len(meas.contour_index) else 0
-    if n == 0:
-        return 0.0, 0
     valid_count = np.bincount(meas.contour_index, weights=meas.valid.astype(float), minlength=n)
     abs_res = np.bincount(meas.contour_index, weights=np.abs(meas.residual) * meas.valid, minlength=n)
     flat_fg = np.bincount(
         meas.contour_index, weights=((meas.measured > 0.85) & meas.valid).astype(float), minlength=n
     )
+    informative = np.bincount(meas.contour_index, weights=meas.informative.astype(float), minlength=n)
     has = valid_count > 0
     mean_res = np.where(has, abs_res / np.maximum(valid_count, 1.0), np.inf)
-    occluded = has & (flat_fg == valid_count)
-    judged = has & ~occluded
-    agree = judged & (mean_res < 0.25)
+    judged = has & (flat_fg < valid_count)
+    # agreeing takes an edge where the model has one, not just small residuals
+    return judged, judged & (mean_res < 0.25) & (informative >= 2)
+
+
+def _support(meas: Measurements) -> tuple[float, int]:
+    """Share of the judged contour points that agree with the model, and how many were judged."""
+    if len(meas.contour_index) == 0:
+        return 0.0, 0
+    judged, agree = _point_agreement(meas)
     count = int(judged.sum())
     return (float(agree.sum()) / count if count else 0.0), count
+
+
+def _limb_support(meas: Measurements, points_per_edge: int) -> tuple[tuple[float, int], tuple[float, int]]:
+    """Support of the upper arm's contour points and of the forearm's (with the hand tip)."""
+    judged, agree = _point_agreement(meas)
+    split = 2 * points_per_edge
+    out = []
+    for part in (slice(0, split), slice(split, None)):
+        count = int(judged[part].sum())
+        out.append(((float(agree[part].sum()) / count if count else 1.0), count))
+    return out[0], out[1]
 
 
 def _apply_joint_limits(chart: ArmChart, state: Gaussian, max_flexion: float) -> Gaussian:
