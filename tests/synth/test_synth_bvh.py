@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from armtrack.errors import UserError
-from armtrack.synth.bvh import forward_kinematics, load_bvh, parse_bvh
+from armtrack.synth.bvh import bind_pose_frames, cmu_trial, forward_kinematics, load_bvh, parse_bvh
 
 MOCAP = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mocap"
 
@@ -50,7 +50,8 @@ def test_tiny_skeleton_forward_kinematics_matches_hand_computation() -> None:
 def test_cmu_clip_has_its_joints_and_rigid_bones() -> None:
     clip = load_bvh(MOCAP / "cmu_141_16_wave_hello.bvh")
     assert clip.n_frames == 299
-    assert clip.frame_time_s == pytest.approx(1 / 120, rel=1e-3)
+    # the header says 120 Hz, but the trial is 60 Hz motion (FRAME_TIME_FIXES)
+    assert clip.frame_time_s == pytest.approx(1 / 60, rel=1e-9)
     for name in ("Hips", "Neck", "LeftArm", "RightArm", "RightForeArm", "RightHand", "RightHandIndex1"):
         assert clip.has(name)
     pts = forward_kinematics(clip)
@@ -82,3 +83,60 @@ def test_bad_bvh_is_one_line_user_error(tmp_path: Path) -> None:
         load_bvh(tmp_path / "missing.bvh")
     with pytest.raises(UserError, match="expected 2 frames"):
         parse_bvh(TINY.replace("1 0 0 90 0 0  0 90 0", ""))
+
+
+def _rotation_channel(clip_names: tuple[str, ...], channels: tuple[tuple[str, ...], ...], joint: str) -> int:
+    col = 0
+    for name, ch in zip(clip_names, channels, strict=True):
+        if name == joint:
+            return col + len(ch) - 1  # the last listed rotation of the joint
+        col += len(ch)
+    raise KeyError(joint)
+
+
+def test_header_frame_time_is_corrected_only_for_known_mislabelled_files(tmp_path: Path) -> None:
+    path = MOCAP / "cmu_141_16_wave_hello.bvh"
+    text = path.read_text()
+    assert parse_bvh(text, path).frame_time_s == pytest.approx(1 / 120, rel=1e-3)  # what the file says
+    clip = load_bvh(path)
+    assert cmu_trial(path) == "141_16" and cmu_trial(MOCAP / "cmu_02_05_punch_strike_ccrig.bvh") == "02_05"
+    # at 60 Hz the hand flaps at a human 2.4 Hz (4.8 Hz at the header's 120 Hz)
+    col = _rotation_channel(clip.names, clip.channels, "RightHand")
+    flap = clip.motion[40:240, col] - clip.motion[40:240, col].mean()
+    freq = np.fft.rfftfreq(len(flap), clip.frame_time_s)[np.argmax(np.abs(np.fft.rfft(flap)))]
+    assert 2.0 < freq < 2.8
+    # an explicit rate wins; the same frames under another name keep their header
+    assert load_bvh(path, fps=120.0).frame_time_s == pytest.approx(1 / 120, rel=1e-12)
+    (tmp_path / "wave.bvh").write_text(text)
+    assert load_bvh(tmp_path / "wave.bvh").frame_time_s == pytest.approx(1 / 120, rel=1e-3)
+    assert load_bvh(MOCAP / "cmu_13_26_direct_traffic_wave.bvh").frame_time_s == pytest.approx(1 / 120, 1e-3)
+    assert load_bvh(MOCAP / "cmu_02_05_punch_strike_ccrig.bvh").frame_time_s == pytest.approx(1 / 60, 1e-3)
+    with pytest.raises(UserError, match="frame rate must be positive"):
+        load_bvh(path, fps=0.0)
+
+
+@pytest.mark.parametrize(
+    ("name", "bind"),
+    [
+        ("cmu_13_26_direct_traffic_wave.bvh", 1),
+        ("cmu_13_29_jumping_jacks_twists.bvh", 1),
+        ("cmu_141_16_wave_hello.bvh", 0),
+        ("cmu_02_05_punch_strike_ccrig.bvh", 0),
+        ("cmu_02_06_lift_arm_ccrig.bvh", 0),
+        ("cmu_02_10_wash_self_ccrig.bvh", 0),
+    ],
+)
+def test_bind_pose_frame_of_cmu_conversions_is_found(name: str, bind: int) -> None:
+    clip = load_bvh(MOCAP / name)
+    assert bind_pose_frames(clip) == bind
+    if bind:
+        # the conversion's T-pose: the right forearm points straight out from the shoulder in frame 0
+        pts = forward_kinematics(clip, np.array([0, 1]))
+        sh, wr = pts[:, clip.index("RightArm")], pts[:, clip.index("RightHand")]
+        assert abs((wr - sh)[0, 1]) < 0.2 * np.linalg.norm(wr - sh, axis=1)[0]  # horizontal
+        assert abs((wr - sh)[1, 1]) > 0.5 * np.linalg.norm(wr - sh, axis=1)[1]  # then down (or up)
+        assert bind_pose_frames(clip.frames_from(bind)) == 0
+
+
+def test_tiny_clip_has_no_bind_pose() -> None:
+    assert bind_pose_frames(parse_bvh(TINY)) == 0

@@ -8,11 +8,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from armtrack.synth.bvh import load_bvh
 from armtrack.synth.motion import (
     MAX_FLEXION_RAD,
+    MOCAP_EASE_S,
+    PingPong,
+    ease_in,
     joints_from_states,
     minimum_jerk,
     reach_duration_s,
+    retarget,
 )
 from armtrack.synth.sequence import SynthOptions, make_sequence
 
@@ -147,9 +152,17 @@ def test_mocap_resamples_to_the_video_rate() -> None:
     b = make_sequence(
         SynthOptions(motion="mocap", bvh=MOCAP / "cmu_141_16_wave_hello.bvh", seconds=1.0, start_time=0.5)
     )
-    # 0.5 s into the clip is frame 15 of the motion at 30 fps
-    ka, kb = a.motion_start_frame + 15, b.motion_start_frame
+    # b holds the clip's pose at 0.5 s; a, easing in from the clip's start, gets there after
+    # 0.5 s + MOCAP_EASE_S / 2 = 0.7 s, frame 21 of the motion at 30 fps
+    assert MOCAP_EASE_S == 0.4
+    ka, kb = a.motion_start_frame + 21, b.motion_start_frame
     np.testing.assert_allclose(a.truth.hand[ka], b.truth.hand[kb], atol=1e-9)
+    # after its ease a runs at the clip's rate: 0.2 s (6 frames) later it is 0.2 s further on
+    c = make_sequence(
+        SynthOptions(motion="mocap", bvh=MOCAP / "cmu_141_16_wave_hello.bvh", seconds=1.0, start_time=0.7)
+    )
+    np.testing.assert_allclose(a.truth.hand[ka + 6], c.truth.hand[c.motion_start_frame], atol=1e-9)
+    assert np.linalg.norm(a.truth.hand[ka + 6] - a.truth.hand[ka]) > 0.05  # the hand did move
 
 
 def test_cut_jumps_and_leave_exits_the_view() -> None:
@@ -164,3 +177,103 @@ def test_cut_jumps_and_leave_exits_the_view() -> None:
     out = uv[:, 1] > 480
     assert 25 <= out.sum() <= 60  # about a second (plus the way) below the image
     assert not out[-30:].any()  # and back
+
+
+# ---------------------------------------------------------------------------- continuity
+CLIPS = sorted(p.name for p in MOCAP.glob("*.bvh"))
+#: Largest hand-tip speed (m/s, natural time) per clip at 30 fps with the setup's arm, about 15 %
+#: above what the clip reaches. 13_26 directs traffic with vigorous waves: 7.0 m/s at the tip of
+#: the setup's 0.44 m forearm and hand (4.8 m/s at the wrist; its own skeleton's hand, 0.26 m from
+#: the elbow, reaches 5.5 m/s). The rest stay under 5 m/s. A bind-pose frame played as motion
+#: gives 24-95 m/s and 141_16 at its header's 120 Hz 7.2 m/s.
+HAND_SPEED_BOUND = {
+    "cmu_02_05_punch_strike_ccrig.bvh": 3.1,
+    "cmu_02_06_lift_arm_ccrig.bvh": 2.7,
+    "cmu_02_10_wash_self_ccrig.bvh": 3.3,
+    "cmu_13_26_direct_traffic_wave.bvh": 8.0,
+    "cmu_13_29_jumping_jacks_twists.bvh": 5.2,
+    "cmu_141_16_wave_hello.bvh": 4.2,
+}
+
+
+def _angle_steps(d: np.ndarray) -> np.ndarray:
+    u = d / np.linalg.norm(d, axis=1, keepdims=True)
+    return np.arccos(np.clip(np.sum(u[1:] * u[:-1], axis=1), -1.0, 1.0))
+
+
+@pytest.mark.parametrize(
+    "opts",
+    [
+        dict(motion="reach"),
+        dict(motion="repeat"),
+        dict(motion="wave"),
+        dict(motion="reach", cut_at=1.0, leave_at=2.0),
+        dict(motion="mocap", bvh=MOCAP / "cmu_13_26_direct_traffic_wave.bvh"),
+        dict(motion="mocap", bvh=MOCAP / "cmu_13_29_jumping_jacks_twists.bvh", start_time=3.0),
+        dict(motion="mocap", bvh=MOCAP / "cmu_141_16_wave_hello.bvh"),
+        dict(motion="mocap", bvh=MOCAP / "cmu_02_05_punch_strike_ccrig.bvh", start_time=9.9),
+    ],
+    ids=[
+        "reach",
+        "repeat",
+        "wave",
+        "events",
+        "mocap-13_26",
+        "mocap-13_29-at-3s",
+        "mocap-141_16",
+        "mocap-02_05",
+    ],
+)
+@pytest.mark.parametrize("speed", [1.0, 1 / 3])
+def test_held_start_pose_is_the_motion_pose_at_t0_and_the_handover_is_smooth(
+    opts: dict[str, object], speed: float
+) -> None:
+    seq = make_sequence(SynthOptions(seconds=3.0, speed=speed, seed=0, **opts))  # type: ignore[arg-type]
+    tr, k0 = seq.truth, seq.motion_start_frame
+    assert (k0, seq.setup.start.frame) == (70, 40)  # type: ignore[union-attr]
+    for joint in (tr.elbow, tr.wrist, tr.hand):
+        np.testing.assert_array_equal(joint[40:k0], np.repeat(joint[k0 : k0 + 1], k0 - 40, axis=0))
+    np.testing.assert_array_equal(seq.setup.start.hand, tr.hand[k0])  # type: ignore[union-attr]
+    np.testing.assert_array_equal(seq.setup.start.elbow, tr.elbow[k0])  # type: ignore[union-attr]
+    # the arm starts from rest: its first frame of motion moves the hand less than 2 mm (natural
+    # time), where playing on at the clip's speed moved it up to 6 cm and a bind pose 80 cm
+    first = np.linalg.norm(np.diff(tr.hand[k0 : k0 + 3], axis=0), axis=1)
+    assert first[0] < 0.002 * speed
+    assert first[1] < 0.01 * speed
+
+
+@pytest.mark.parametrize("name", CLIPS)
+def test_mocap_hand_speed_is_human_and_limbs_never_flip(name: str) -> None:
+    rt = retarget(load_bvh(MOCAP / name), "right")
+    duration = (len(rt.upper_dir) - 1) * rt.frame_time_s
+    # the whole clip at natural speed, and through the turn at its end
+    seq = make_sequence(
+        SynthOptions(motion="mocap", bvh=MOCAP / name, seconds=duration + 1.0, background_frames=0, hold_s=0)
+    )
+    tr = seq.truth
+    hand_speed = np.linalg.norm(np.diff(tr.hand, axis=0), axis=1) * 30.0
+    bound = HAND_SPEED_BOUND[name]
+    assert hand_speed.max() < bound
+    assert hand_speed.max() > 0.4 * bound  # the bound is tight enough to mean something
+    # no direction jumps: the elbow and the wrist (about the elbow) move no faster than the bound
+    assert _angle_steps(tr.elbow).max() < bound / 30.0 / 0.30
+    assert _angle_steps(tr.wrist - tr.elbow).max() < bound / 30.0 / 0.26
+    flex = _flexion_deg(tr)
+    assert flex.min() >= 0.0 and flex.max() <= math.degrees(MAX_FLEXION_RAD) + 1e-6
+
+
+def test_ease_and_ping_pong_keep_clip_time_smooth() -> None:
+    x = np.linspace(0.0, 2.0, 20001)
+    e = ease_in(x, 0.4)
+    v = np.gradient(e, x)
+    assert e[0] == 0.0 and v[0] == pytest.approx(0.0, abs=1e-3)
+    np.testing.assert_allclose(e[x >= 0.4], x[x >= 0.4] - 0.2, atol=1e-12)
+    assert np.abs(np.diff(v)).max() < 1e-3  # the rate has no step
+    pp = PingPong(duration_s=2.0, ease_s=0.4)
+    p = np.linspace(0.0, 4 * pp.leg_s, 200001)
+    c = pp.clip_time(p)
+    assert c.min() == pytest.approx(0.0, abs=1e-12) and c.max() == pytest.approx(2.0, abs=1e-9)
+    rate = np.gradient(c, p)
+    assert np.abs(np.diff(rate)).max() < 1e-3 and np.abs(rate).max() == pytest.approx(1.0, abs=1e-6)
+    for t in (0.0, 0.1, 1.0, 1.95):
+        assert pp.clip_time(np.array([pp.play_time(t)]))[0] == pytest.approx(t, abs=1e-9)

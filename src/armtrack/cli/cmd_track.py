@@ -39,6 +39,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument("--fps", type=float, default=None, help="frame rate for timestamps, frames/s (default: the source's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="read a video file or image folder as a webcam is read: paced at its frame rate in a capture "
+        "thread, frames the tracker misses dropped (their rows are missing from the track)",
+    )
     add_tracker_arguments(p)
     from armtrack.live.cli_options import add_live_arguments
 
@@ -71,9 +77,18 @@ def run(args: argparse.Namespace) -> int:
         if not guess.is_file():
             raise UserError("give --setup FILE (no setup.toml beside the source)")
         setup_path = guess
+    if args.fps is not None and not args.fps > 0:
+        raise UserError(f"--fps must be positive, got {args.fps}")
+    if args.background_frames is not None and args.background_frames < 0:
+        raise UserError(f"--background-frames must be 0 or more, got {args.background_frames}")
     setup = load_setup(setup_path)
     if args.background_frames is not None:
         setup = setup.with_start(_with_frame(setup, args.background_frames))
+    if setup.background_frames == 0 and args.background is None:
+        raise UserError(
+            "no frames of empty scene to learn the background from ([start] frame is 0): "
+            "give --background FILE or --background-frames N"
+        )
     options = tracker_options_from_args(args)
     from armtrack.live.cli_options import build_sinks
 
@@ -84,20 +99,21 @@ def run(args: argparse.Namespace) -> int:
         options = replace(options, want_outline=True)
     tracker = Tracker(setup, options)
     if args.background is not None:
-        with FileSource(args.background, fps=args.fps) as bg:
-            for frame in bg:
-                tracker.learn_background(frame.image)
-        tracker.finish_background()
+        _learn_background(tracker, args.background)
 
     out_fh: IO[str] | None = None
     json_fh: IO[str] | None = None
     capture = None
     progress = None
     try:
-        if _is_camera(source):
+        if _is_camera(source) or args.realtime:
             from armtrack.live.capture import LatestFrameCapture
 
-            capture = LatestFrameCapture(int(source) if source.isdigit() else source, fps=args.fps)
+            capture = LatestFrameCapture(
+                int(source) if source.isdigit() else source,
+                fps=args.fps or (None if _is_camera(source) else setup.camera.fps),
+                realtime=True,
+            )
             frames: Iterator[Frame] = _camera_frames(capture)
             total = None
         else:
@@ -140,12 +156,32 @@ def run(args: argparse.Namespace) -> int:
             json_fh.close()
         live.close()
     n = summary.tracked + summary.lost
+    dropped = f", {capture.dropped} dropped by the capture" if capture is not None and capture.dropped else ""
     print(
-        f"armtrack: {summary.frames} frames, {summary.tracked} tracking, {summary.lost} lost; "
+        ("armtrack: interrupted; " if summary.stopped == "interrupted" else "armtrack: ")
+        + f"{summary.frames} frames{dropped}, {summary.tracked} tracking, {summary.lost} lost; "
         f"tracker {summary.fps:.0f} frames/s" + (f"; wrote {args.out}" if args.out else ""),
         file=sys.stderr,
     )
+    if summary.stopped == "interrupted":
+        return 130
     return 0 if n else 1
+
+
+def _learn_background(tracker: Tracker, path: Path) -> None:
+    """Learn the tracker's background model from a separate clip of the empty scene."""
+    from armtrack.tracking.run import check_frame_size
+
+    camera = tracker.setup.camera
+    count = 0
+    with FileSource(path) as bg:
+        for frame in bg:
+            check_frame_size(frame.image, camera.width, camera.height, what=f"--background {path}: the frames")
+            tracker.learn_background(frame.image)
+            count += 1
+    if count == 0:
+        raise UserError(f"--background {path}: the clip gave no frames")
+    tracker.finish_background()
 
 
 def _with_frame(setup: object, frames: int) -> object:

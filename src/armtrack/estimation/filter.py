@@ -113,6 +113,8 @@ def information_update(
     n = len(prior.mean)
     x_i = prior.mean if linearised_at is None else linearised_at
     z_prior = z + h @ (x_i - prior.mean)
+    if not (np.isfinite(z_prior).all() and np.isfinite(h).all() and np.isfinite(weights).all()):
+        return Update(prior, z_prior, float("nan"), ok=False)
     try:
         p_factor = cho_factor(prior.cov, lower=True)
         info = cho_solve(p_factor, np.eye(n))

@@ -88,6 +88,8 @@ class ContourGeometry:
     valid : (N,) bool array
     joints : JointPositions
     d_joints_d_angles : (3, 3, 4) array
+    wrist_uv_px : (2,) array
+        The wrist's image point.
     """
 
     uv_px: FloatArray
@@ -97,6 +99,7 @@ class ContourGeometry:
     valid: BoolArray
     joints: JointPositions
     d_joints_d_angles: FloatArray
+    wrist_uv_px: FloatArray
 
 
 def _segment_points(
@@ -184,7 +187,7 @@ def contour_geometry(
         normal[-1] = axis_img / axis_norm
         d_uv[-1] = d_uv_d_world[pos] @ d_joints[2]
         valid[-1] = True
-    return ContourGeometry(uv, normal, width, d_uv, valid, joints, d_joints)
+    return ContourGeometry(uv, normal, width, d_uv, valid, joints, d_joints, uv_tip[1].copy())
 
 
 def outline_polylines(camera: Camera, shape: ArmShape, joints: JointPositions) -> list[FloatArray]:
@@ -423,3 +426,68 @@ def search_edges(
     shift = crossing[rows, best[found]]
     jac = np.einsum("ni,nip->np", geometry.normal_px[pts_found], geometry.d_uv_d_angles[pts_found])
     return EdgeSearch(pts_found, shift, jac)
+
+
+def search_tip(
+    geometry: ContourGeometry,
+    level: BlurLevel,
+    *,
+    half_angle_deg: float = 30.0,
+    rays: int = 9,
+    max_stretch: float = 1.6,
+) -> FloatArray | None:
+    """Find the hand tip in the mask: the farthest reach of the forearm's blob beyond the wrist.
+
+    Rays leave the wrist's image point within ``half_angle_deg`` of the forearm's image axis;
+    along each, the mask's last fall through 0.5 within ``max_stretch`` times the predicted
+    wrist-to-tip length marks the blob's end. The ray reaching farthest gives the tip. The hand
+    may bend at the wrist, so the tip is sought over an angle, not only along the axis.
+
+    Returns
+    -------
+    (2,) array or None
+        The tip in pixels, or None where no ray finds an end (the tip outside the image, the
+        forearm seen end-on).
+    """
+    if not geometry.valid[-1]:
+        return None
+    tip = geometry.uv_px[-1]
+    axis = geometry.normal_px[-1]
+    wrist = geometry.wrist_uv_px
+    length = float(np.hypot(*(tip - wrist)))
+    if not np.isfinite(length) or length < 4.0:
+        return None
+    step = max(1.0, level.sigma_px / 2.0)
+    dist = np.arange(0.3 * length, max_stretch * length, step)
+    ang = np.radians(np.linspace(-half_angle_deg, half_angle_deg, rays))
+    c, s = np.cos(ang), np.sin(ang)
+    dirs = np.stack([c * axis[0] - s * axis[1], s * axis[0] + c * axis[1]], axis=1)  # (R, 2)
+    pts = wrist[None, None, :] + dist[None, :, None] * dirs[:, None, :]
+    value, _, ok = sample(level, pts.reshape(-1, 2))
+    prof = np.where(ok, value, np.nan).reshape(rays, len(dist))
+    seen = ~np.isnan(prof)
+    inside = prof >= 0.5
+    # the blob must reach from the start of the ray; its end is the last fall, so that a
+    # hole in the mask (a shaded side, a watch) does not cut the hand short, as long as most
+    # of the ray up to that fall lies inside
+    starts_in = inside[:, 0]
+    # a fall counts only onto a seen sample: leaving the image is not the hand's end
+    falls = ~inside[:, 1:] & inside[:, :-1] & seen[:, 1:]
+    n_steps = falls.shape[1]
+    last_fall = np.where(falls.any(axis=1), n_steps - 1 - np.argmax(falls[:, ::-1], axis=1), -1)
+    filled = np.cumsum(inside, axis=1)[np.arange(rays), np.maximum(last_fall, 0)] / (np.maximum(last_fall, 0) + 1.0)
+    # a ray whose blob runs out of the image has no end in view: the tip may be beyond
+    exits = ~seen.all(axis=1) & (inside[:, :][np.arange(rays), np.maximum(np.argmin(seen, axis=1) - 1, 0)])
+    good = starts_in & (last_fall >= 0) & (filled >= 0.8) & ~exits
+    if not good.any():
+        return None
+    reach = np.where(good, dist[np.maximum(last_fall, 0)], -np.inf)
+    best = int(np.argmax(reach))
+    k = int(last_fall[best])
+    a, b = prof[best, k], prof[best, k + 1]
+    frac = (a - 0.5) / max(a - b, 1e-6)
+    d = dist[k] + frac * step
+    if d >= dist[-1] - step:
+        return None  # no end within reach
+    result: FloatArray = wrist + d * dirs[best]
+    return result

@@ -6,6 +6,7 @@ seconds since the source's first frame.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +16,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armtrack.errors import UserError
+
+# FFmpeg logs its own complaint about an unreadable file ("moov atom not found") on the
+# terminal before our one-line message; OpenCV reads this when its FFmpeg backend starts. A
+# value the user set is kept.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 

@@ -609,6 +609,9 @@ def body_frames(
 #: Cut-off (-3 dB) of the low-pass applied to a clip's arm directions, Hz of natural time: above
 #: the arm's own movements (below ~6 Hz), below the markers' frame-to-frame jitter.
 MOCAP_CUTOFF_HZ = 8.0
+#: Natural seconds over which mocap playback eases in from the held start pose, and out of and
+#: back into each end of the clip when it turns round.
+MOCAP_EASE_S = 0.4
 
 
 @dataclass(frozen=True, eq=False)
@@ -680,13 +683,73 @@ def retarget(clip: BvhClip, side: str, *, cutoff_hz: float = MOCAP_CUTOFF_HZ) ->
     return Retargeted(to_body(el - sh), to_body(wr - el), to_body(hd - wr), clip.frame_time_s, skipped)
 
 
+def ease_in(x: FloatArray, ease_s: float) -> FloatArray:
+    """Time ``x`` (s) eased in from rest: its rate rises from 0 to 1 over ``ease_s`` on the
+    minimum-jerk profile, after which it is ``x - ease_s / 2``."""
+    x = np.asarray(x, dtype=float)
+    s = np.clip(x / ease_s, 0.0, 1.0)
+    out: FloatArray = np.where(x < ease_s, ease_s * s**4 * (2.5 + s * (-3.0 + s)), x - 0.5 * ease_s)
+    return out
+
+
+def _ease_in_inverse(y: float, ease_s: float) -> float:
+    """The x >= 0 with ``ease_in(x, ease_s) == y`` (y >= 0)."""
+    if y <= 0.0:
+        return 0.0
+    if y >= 0.5 * ease_s:
+        return y + 0.5 * ease_s
+    lo, hi = 0.0, ease_s
+    for _ in range(60):  # bisection of a monotone quartic-to-sextic: 60 halvings reach float precision
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if float(ease_in(np.array(mid), ease_s)) < y else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@dataclass(frozen=True)
+class PingPong:
+    """Clip time of a clip played forth and back forever, coming to rest and back at both ends.
+
+    Play time ``p`` (natural seconds) runs legs of ``duration_s + ease_s``; each leg eases out of
+    one end of the clip and into the other, so clip time is smooth with a continuous rate.
+    """
+
+    duration_s: float
+    ease_s: float
+
+    @property
+    def leg_s(self) -> float:
+        return self.duration_s + self.ease_s
+
+    def clip_time(self, p: FloatArray) -> FloatArray:
+        """(M,) clip times in [0, duration_s] for play times ``p`` (M,)."""
+        leg = self.leg_s
+        k = np.floor(np.asarray(p, dtype=float) / leg)
+        u = p - k * leg
+        u = np.where(np.mod(k, 2.0) == 0.0, u, leg - u)
+        half = u <= 0.5 * leg
+        out: FloatArray = np.where(
+            half, ease_in(u, self.ease_s), self.duration_s - ease_in(leg - u, self.ease_s)
+        )
+        return out
+
+    def play_time(self, clip_time_s: float) -> float:
+        """The play time in the first leg at which the clip is at ``clip_time_s``."""
+        if clip_time_s <= 0.5 * self.duration_s:
+            return _ease_in_inverse(clip_time_s, self.ease_s)
+        return self.leg_s - _ease_in_inverse(self.duration_s - clip_time_s, self.ease_s)
+
+
 def mocap_motion(
     clip: BvhClip, shape: ArmShape, *, speed: float, start_time_s: float, max_bend_rad: float
 ) -> Motion:
     """Play the retargeted clip from ``start_time_s`` at ``speed``, ping-ponging past its end.
 
-    Clip time 0 is its first frame of motion (after any bind pose); the start pose held before
-    the motion is the clip's pose at ``start_time_s``, the motion's pose at t = 0.
+    Clip time 0 is its first frame of motion (after any bind pose). The start pose held before
+    the motion is the clip's pose at ``start_time_s``, which is the motion's pose at t = 0; from
+    there the playback eases in from rest over :data:`MOCAP_EASE_S` natural seconds, and it
+    comes to rest and turns back smoothly at the clip's ends, so the hand never changes
+    velocity in a step. The clip reaches ``start_time_s + x`` after ``x + MOCAP_EASE_S / 2``
+    natural seconds (for ``start_time_s == 0`` the ease at the clip's start does this).
     """
     rt = retarget(clip, shape.side)
     n = len(rt.upper_dir)
@@ -697,22 +760,27 @@ def mocap_motion(
         raise UserError(
             f"synth: --start-time must be in [0, {duration:.2f}) s for {clip.path}, got {start_time_s}"
         )
+    ease = min(MOCAP_EASE_S, 0.5 * duration)
+    pingpong = PingPong(duration, ease)
+    play0 = pingpong.play_time(start_time_s)
 
-    def at(tau: FloatArray) -> ArmStates:
-        period = 2.0 * duration
-        x = np.mod(tau, period)
-        x = np.where(x > duration, period - x, x)
-        f = x / rt.frame_time_s
-        i0 = np.clip(np.floor(f).astype(np.int64), 0, n - 1)
+    def at(clip_t: FloatArray) -> ArmStates:
+        f = np.clip(clip_t / rt.frame_time_s, 0.0, n - 1)
+        i0 = np.minimum(np.floor(f).astype(np.int64), n - 1)
         i1 = np.minimum(i0 + 1, n - 1)
         w = f - i0
         up = slerp(rt.upper_dir[i0], rt.upper_dir[i1], w)
         fo = limit_flexion(up, slerp(rt.fore_dir[i0], rt.fore_dir[i1], w))
         ha = limit_bend(fo, slerp(rt.hand_dir[i0], rt.hand_dir[i1], w), max_bend_rad)
-        return ArmStates(up, fo, ha, np.full(len(tau), -1, dtype=np.int64))
+        return ArmStates(up, fo, ha, np.full(len(clip_t), -1, dtype=np.int64))
 
-    start = at(np.array([start_time_s]))
-    return FunctionMotion(start, lambda t: at(start_time_s + speed * np.maximum(t, 0.0)))
+    def fn(t: FloatArray) -> ArmStates:
+        x = speed * np.maximum(t, 0.0)  # natural seconds since the motion started
+        # from the clip's first frame the ping-pong's own ease starts the arm from rest
+        p = play0 + (ease_in(x, ease) if start_time_s > 0.0 else x)
+        return at(pingpong.clip_time(p))
+
+    return FunctionMotion(fn(np.zeros(1)), fn)
 
 
 # ---------------------------------------------------------------------------- events

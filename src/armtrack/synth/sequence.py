@@ -2,8 +2,9 @@
 
 A sequence is ``background_frames`` of the empty room, then the person holding the start
 pose for ``hold_s``, then ``seconds`` of motion. Truth has a row for every frame; before the
-motion it holds the start pose. Times in the options (``cut_at``, ``leave_at``) are seconds
-after the motion starts, like ``seconds``.
+motion it holds the start pose, which is always the motion's pose at t = 0 (the setup's
+``[start]`` pose too). Times in the options (``cut_at``, ``leave_at``) are seconds after the
+motion starts, like ``seconds``. ``bvh_fps`` overrides a BVH file's frame rate (Hz).
 """
 
 from __future__ import annotations
@@ -56,6 +57,7 @@ class SynthOptions:
     width: int = 640
     height: int = 480
     bvh: str | Path | None = None
+    bvh_fps: float | None = None
     start_time: float = 0.0
     shadows: bool = True
     noise: float = 2.0
@@ -100,6 +102,8 @@ class SynthOptions:
         for name, value, ok in checks:
             if not ok:
                 raise UserError(f"synth: {name} out of range, got {value}")
+        if self.bvh_fps is not None and not (math.isfinite(self.bvh_fps) and self.bvh_fps > 0):
+            raise UserError(f"synth: bvh_fps out of range, got {self.bvh_fps}")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
             raise UserError(f"synth: jpeg quality must be in 1..100, got {self.jpeg_quality}")
         if self.side not in ("right", "left"):
@@ -140,7 +144,7 @@ def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera) -> Motion:
         motion = wave_motion(shape, speed=opts.speed, max_bend_rad=bend, rng=rng)
     else:
         assert opts.bvh is not None
-        clip = load_bvh(opts.bvh)
+        clip = load_bvh(opts.bvh, fps=opts.bvh_fps)
         motion = mocap_motion(clip, shape, speed=opts.speed, start_time_s=opts.start_time, max_bend_rad=bend)
     ev_rng = np.random.default_rng([opts.seed, 2])
     if opts.cut_at is not None:
@@ -202,18 +206,10 @@ class Sequence:
         return out
 
     def _states(self, t_motion: FloatArray) -> ArmStates:
-        before = t_motion < 0
+        # the held start pose is the motion's own pose at t = 0, so the handover cannot jump
         states = self.motion.states(np.maximum(t_motion, 0.0))
-        if np.any(before):
-            hold = ArmStates.repeat(self.motion.start, len(t_motion))
-            sel = before[:, None]
-            states = ArmStates(
-                np.where(sel, hold.upper_dir, states.upper_dir),
-                np.where(sel, hold.fore_dir, states.fore_dir),
-                np.where(sel, hold.hand_dir, states.hand_dir),
-                np.where(before, -1, states.mark).astype(np.int64),
-            )
-        return states
+        mark = np.where(t_motion < 0, -1, states.mark).astype(np.int64)
+        return ArmStates(states.upper_dir, states.fore_dir, states.hand_dir, mark)
 
     @property
     def renderer(self) -> Renderer:

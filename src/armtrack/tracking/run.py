@@ -37,6 +37,16 @@ class RunSummary:
         return 1e3 * n / total if total > 0 and n else float("nan")
 
 
+def check_frame_size(image: NDArray[np.uint8], width: int, height: int, *, what: str) -> None:
+    """Raise a one-line UserError when ``image`` (H, W[, 3]) is not ``width`` x ``height`` pixels."""
+    h, w = image.shape[:2]
+    if (w, h) != (width, height):
+        raise UserError(
+            f"{what} are {w}x{h} but the setup's camera is {width}x{height}: "
+            "use the setup of this camera (or calibrate it)"
+        )
+
+
 def run_tracker(
     tracker: Tracker,
     frames: Iterable[Frame],
@@ -46,40 +56,46 @@ def run_tracker(
 ) -> RunSummary:
     """Track every frame of ``frames`` and hand each result to every sink.
 
+    A Ctrl-C (``KeyboardInterrupt``, from the source, the tracker or a sink) ends the run
+    cleanly: the summary comes back with ``stopped == "interrupted"`` and the frames done so far,
+    and the caller closes its outputs as after a normal end.
+
     Raises
     ------
     UserError
-        When the frames' size is not the setup's, or the source ends before the background
-        period does.
+        When the frames' size is not the setup's, when the source gives no frame at all, or
+        when it ends before the background period does.
     """
     camera = tracker.setup.camera
     summary = RunSummary()
     sink_list = list(sinks)
     start = time.perf_counter()
-    for frame in frames:
-        h, w = frame.image.shape[:2]
-        if (w, h) != (camera.width, camera.height):
-            raise UserError(
-                f"the source's frames are {w}x{h} but the setup's camera is {camera.width}x{camera.height}: "
-                "use the setup of this camera (or calibrate it)"
-            )
-        result = tracker.process(frame.image, frame.time_s, frame.index)
-        summary.frames += 1
-        if result.status == "tracking":
-            summary.tracked += 1
-        elif result.status == "lost":
-            summary.lost += 1
-        else:
-            summary.init += 1
-        for key, ms in result.stage_ms.items():
-            summary.stage_ms[key] = summary.stage_ms.get(key, 0.0) + ms
-        for sink in sink_list:
-            sink(frame.image, result)
-        if should_stop():
-            summary.stopped = "stopped by the display"
-            break
+    try:
+        for frame in frames:
+            check_frame_size(frame.image, camera.width, camera.height, what="the source's frames")
+            result = tracker.process(frame.image, frame.time_s, frame.index)
+            summary.frames += 1
+            if result.status == "tracking":
+                summary.tracked += 1
+            elif result.status == "lost":
+                summary.lost += 1
+            else:
+                summary.init += 1
+            for key, ms in result.stage_ms.items():
+                summary.stage_ms[key] = summary.stage_ms.get(key, 0.0) + ms
+            for sink in sink_list:
+                sink(frame.image, result)
+            if should_stop():
+                summary.stopped = "stopped by the display"
+                break
+    except KeyboardInterrupt:
+        summary.stopped = "interrupted"
     summary.seconds = time.perf_counter() - start
-    if summary.frames and tracker.background is None:
+    if summary.stopped:
+        return summary
+    if summary.frames == 0:
+        raise UserError("the source gave no frames (an empty or unreadable video?)")
+    if tracker.background is None:
         needed = tracker.setup.background_frames
         raise UserError(
             f"the source ended after {summary.frames} frames, before the {needed} frames of empty scene "

@@ -28,7 +28,7 @@ from armtrack.estimation.measurements import (
     measure,
     merge_by_point,
     outline_polylines,
-    search_edges,
+    search_tip,
 )
 from armtrack.geometry.arm import (
     ArmChart,
@@ -101,11 +101,13 @@ class TrackerOptions:
     correlation_factor: float = 2.0
     #: Relative weight of the hand-tip samples (the model has no hand shape).
     hand_tip_weight: float = 0.3
-    #: How far (pixels) to search along the forearm axis for the hand tip when the samples
-    #: around the predicted tip see no edge (0 turns the search off).
-    search_px: float = 60.0
-    #: Standard deviation of a searched edge position, pixels.
+    #: Search the forearm's blob for the hand tip, which the samples see only near the
+    #: predicted tip.
+    tip_search: bool = True
+    #: Standard deviation of a searched tip, pixels.
     search_sigma_px: float = 4.0
+    #: Chi-square gate (2 degrees of freedom) of a searched tip against the prediction.
+    tip_gate: float = 9.21
     #: Fill ``FrameResult.outline_uv_px`` (for displays; costs about a millisecond a frame).
     want_outline: bool = False
     default_fps: float = 30.0
@@ -417,17 +419,21 @@ class Tracker:
         weights = np.where(meas.informative, 1.0 / (sigma_v**2 * (1.0 + scaled * scaled)), 0.0)
         weights = weights * point_weight[meas.contour_index]
         residual = meas.residual
-        if search and opts.search_px > 0:
-            search_pts = np.zeros(len(geom.uv_px), dtype=bool)
-            search_pts[-1] = True  # the hand tip: its place along the axis is what the samples miss
-            found = search_edges(geom, level_f, meas_f, reach_px=opts.search_px, points=search_pts)
-            if len(found.point):
-                h_s = np.zeros((len(found.point), N_STATE))
-                h_s[:, :N_ANGLES] = found.jacobian
-                h_s[:, BIAS_FORE] = 1.0
+        if search and opts.tip_search:
+            found = search_tip(geom, level_f)
+            if found is not None and np.isfinite(found).all():
+                # gate: a found tip the prediction cannot explain is something else's end
+                j_tip = geom.d_uv_d_angles[-1]
+                s_cov = j_tip @ prior.cov[:N_ANGLES, :N_ANGLES] @ j_tip.T + np.eye(2) * opts.search_sigma_px**2
+                innov = found - geom.uv_px[-1]
+                if float(innov @ np.linalg.solve(s_cov, innov)) > opts.tip_gate:
+                    found = None
+            if found is not None:
+                h_s = np.zeros((2, N_STATE))
+                h_s[:, :N_ANGLES] = geom.d_uv_d_angles[-1]
                 h = np.vstack([h, h_s])
-                residual = np.concatenate([residual, found.shift_px - x_i[BIAS_FORE]])
-                weights = np.concatenate([weights, np.full(len(found.point), 1.0 / opts.search_sigma_px**2)])
+                residual = np.concatenate([residual, found - geom.uv_px[-1]])
+                weights = np.concatenate([weights, np.full(2, 1.0 / opts.search_sigma_px**2)])
         if opts.body is not None:
             c_res, c_jac = constraint_rows(self.setup.arm, chart, x_i[:N_ANGLES], opts.body)
             if len(c_res):

@@ -107,5 +107,9 @@ def limb_mask(ycc: U8Array, foreground: U8Array, colours: LimbColours) -> U8Arra
     if not colours.removes_anything:
         return foreground
     keep = cv2.calcBackProject([ycc], [1, 2], colours.keep, _RANGES, 1.0)
-    result: U8Array = foreground & keep
+    # a closing fills the speckle where a limb's shaded side strays into the rest's colours
+    result: U8Array = cv2.morphologyEx(foreground & keep, cv2.MORPH_CLOSE, _CLOSE_KERNEL)
     return result
+
+
+_CLOSE_KERNEL = np.ones((3, 3), np.uint8)

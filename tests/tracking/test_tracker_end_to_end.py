@@ -1,0 +1,33 @@
+"""A short synthetic sequence tracked end to end, scored against the issue's figures.
+
+The paper's pace (one third of natural speed), shadows and sensor noise on, 640x480, default
+tracker options, tracked from the setup's start pose; scored by ``armtrack.eval.metrics.evaluate``
+through the track and truth CSV files, exactly as ``armtrack eval`` scores.
+"""
+
+from __future__ import annotations
+
+import math
+
+from armtrack.eval.bench import score_track, track_sequence
+from armtrack.synth.sequence import SynthOptions, make_sequence
+from armtrack.tracking.tracker import TrackerOptions
+
+
+def test_reach_at_the_papers_pace_within_the_issue_figures() -> None:
+    opts = SynthOptions(motion="reach", seconds=3.0, speed=1.0 / 3.0, seed=1)
+    assert opts.shadows and opts.noise > 0
+    seq = make_sequence(opts)
+    run = track_sequence(seq, TrackerOptions())
+    ev = score_track(seq, run.results)
+    first = seq.setup.background_frames
+    assert ev.n_frames == len(seq) - first
+    # every frame from the start frame on has a known hand tip (no NaN reaches the track)
+    results = run.results[first:]
+    assert all(r.hand_world is not None and all(math.isfinite(v) for v in r.hand_world) for r in results)
+    assert ev.hand_rms_m <= 0.03  # seed 1: 1.5 cm
+    assert ev.los_max_pct <= 8.0  # 1.3 %
+    assert ev.los_p95_pct <= 3.0  # 0.9 %
+    assert ev.tracked_share == 1.0
+    assert ev.time_to_first_loss_s is None
+    assert ev.status_lost_share == 0.0
