@@ -15,6 +15,7 @@ from armtrack.synth.motion import (
     PingPong,
     ease_in,
     joints_from_states,
+    limit_flexion,
     minimum_jerk,
     reach_duration_s,
     retarget,
@@ -277,3 +278,13 @@ def test_ease_and_ping_pong_keep_clip_time_smooth() -> None:
     assert np.abs(np.diff(rate)).max() < 1e-3 and np.abs(rate).max() == pytest.approx(1.0, abs=1e-6)
     for t in (0.0, 0.1, 1.0, 1.95):
         assert pp.clip_time(np.array([pp.play_time(t)]))[0] == pytest.approx(t, abs=1e-9)
+
+
+def test_flexion_limit_is_exact_even_for_a_forearm_folded_onto_the_upper_arm() -> None:
+    upper = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [0.6, 0.0, -0.8]])
+    fore = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [0.0, 0.6, 0.8], [0.8, 0.0, 0.6]])
+    out = limit_flexion(upper, fore)
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-12)
+    flex = np.degrees(np.arccos(np.clip(np.sum(upper * out, axis=1), -1.0, 1.0)))
+    np.testing.assert_allclose(flex, [150.0, 150.0, 143.130102, 90.0], atol=1e-5)
+    np.testing.assert_array_equal(out[2:], fore[2:])  # within the limit: untouched

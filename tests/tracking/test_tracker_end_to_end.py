@@ -25,9 +25,10 @@ def test_reach_at_the_papers_pace_within_the_issue_figures() -> None:
     # every frame from the start frame on has a known hand tip (no NaN reaches the track)
     results = run.results[first:]
     assert all(r.hand_world is not None and all(math.isfinite(v) for v in r.hand_world) for r in results)
-    assert ev.hand_rms_m <= 0.03  # seed 1: 1.5 cm
-    assert ev.los_max_pct <= 8.0  # 1.3 %
-    assert ev.los_p95_pct <= 3.0  # 0.9 %
+    # measured on seed 1 while the tracker was being tuned: 1.5 to 2.5 cm, 1.3 to 1.8 %, 0.9 to 1.7 %
+    assert ev.hand_rms_m <= 0.03
+    assert ev.los_max_pct <= 8.0
+    assert ev.los_p95_pct <= 3.0
     assert ev.tracked_share == 1.0
     assert ev.time_to_first_loss_s is None
     assert ev.status_lost_share == 0.0

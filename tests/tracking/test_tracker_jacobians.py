@@ -43,7 +43,9 @@ def scene() -> tuple[Sequence, np.ndarray, int]:
     return seq, mask, frame
 
 
-def _measure(seq: Sequence, chart: ArmChart, angles: np.ndarray, level: BlurLevel, opts: MeasurementOptions) -> Measurements:
+def _measure(
+    seq: Sequence, chart: ArmChart, angles: np.ndarray, level: BlurLevel, opts: MeasurementOptions
+) -> Measurements:
     geom = contour_geometry(seq.setup.camera, seq.setup.arm, chart, angles, opts)
     return measure(geom, level, opts, bias_px=0.3)
 
@@ -61,7 +63,9 @@ def _finite_differences(
 
 
 @pytest.mark.parametrize("factor", [1, 2, 4])
-def test_measurement_jacobian_matches_finite_differences(scene: tuple[Sequence, np.ndarray, int], factor: int) -> None:
+def test_measurement_jacobian_matches_finite_differences(
+    scene: tuple[Sequence, np.ndarray, int], factor: int
+) -> None:
     seq, mask, frame = scene
     pose = pose_from_positions(seq.setup.arm, seq.truth.elbow[frame], seq.truth.hand[frame])
     chart = ArmChart.at(pose)

@@ -67,7 +67,12 @@ def rays_hit_capped_cone(
     return hit
 
 
-def edge_offsets_px(camera: Camera, cone: tuple[np.ndarray, np.ndarray, float, float], curve_uv: np.ndarray, centre_uv: np.ndarray) -> np.ndarray:
+def edge_offsets_px(
+    camera: Camera,
+    cone: tuple[np.ndarray, np.ndarray, float, float],
+    curve_uv: np.ndarray,
+    centre_uv: np.ndarray,
+) -> np.ndarray:
     """(K,) signed distance (px, positive outward) from each interior point of the polyline
     ``curve_uv`` (K + 2, 2) to where the ray cast along its normal changes from hit to miss."""
     start, end, r0, r1 = cone
@@ -89,8 +94,10 @@ def edge_offsets_px(camera: Camera, cone: tuple[np.ndarray, np.ndarray, float, f
     return result
 
 
-def _random_cones(rng: np.random.Generator, camera: Camera, count: int) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
-    cones = []
+def _random_cones(
+    rng: np.random.Generator, camera: Camera, count: int
+) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
+    cones: list[tuple[np.ndarray, np.ndarray, float, float]] = []
     while len(cones) < count:
         start = rng.uniform(-0.25, 0.25, 3) + np.array([0.1, 0.0, -0.1])
         axis = rng.normal(size=3)
@@ -102,7 +109,9 @@ def _random_cones(rng: np.random.Generator, camera: Camera, count: int) -> list[
         end = start + rng.uniform(0.2, 0.32) * axis
         r0, r1 = float(rng.uniform(0.03, 0.06)), float(rng.uniform(0.02, 0.05))
         uv, front = camera.project(np.stack([start, end]))
-        if not front.all() or not ((uv > 40).all() and (uv[:, 0] < camera.width - 40).all() and (uv[:, 1] < camera.height - 40).all()):
+        if not front.all() or not (
+            (uv > 40).all() and (uv[:, 0] < camera.width - 40).all() and (uv[:, 1] < camera.height - 40).all()
+        ):
             continue
         cones.append((start, end, r0, r1))
     return cones
@@ -143,5 +152,7 @@ def test_ray_cast_itself_on_a_cylinder_seen_side_on() -> None:
     half = 0.04 / np.sqrt(1 - 0.04**2)
     np.testing.assert_array_equal(hit, np.abs(z) <= half)
     # beyond the caps: a ray along +y from the axis side misses a cylinder that ends at y = 0.2
-    miss = rays_hit_capped_cone(np.array([1.0, 0.3, 0.0]), np.array([[0.0, 1.0, 0.0]]), start, end, 0.04, 0.04)
+    miss = rays_hit_capped_cone(
+        np.array([1.0, 0.3, 0.0]), np.array([[0.0, 1.0, 0.0]]), start, end, 0.04, 0.04
+    )
     assert not miss[0]

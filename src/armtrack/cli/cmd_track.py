@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import IO
 
 from armtrack.errors import UserError
-from armtrack.io.setup import load_setup
+from armtrack.io.setup import Setup, StartPose, load_setup
 from armtrack.io.track_csv import TrackWriter
 from armtrack.io.video import FileSource, Frame
 from armtrack.tracking.options import add_tracker_arguments, tracker_options_from_args
@@ -27,17 +27,25 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "radians). The frames before the setup's [start] frame (default 40) must show the empty scene.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("source", help="video file, folder of images, sequence folder, webcam index (0) or /dev/videoN")
-    p.add_argument("--setup", type=Path, help="setup file (TOML); default: SOURCE/setup.toml for a sequence folder")
+    p.add_argument(
+        "source", help="video file, folder of images, sequence folder, webcam index (0) or /dev/videoN"
+    )
+    p.add_argument(
+        "--setup", type=Path, help="setup file (TOML); default: SOURCE/setup.toml for a sequence folder"
+    )
     p.add_argument("--out", type=Path, default=None, help="track CSV to write (default: none)")
-    p.add_argument("--jsonl", default=None, metavar="FILE", help="write one JSON object per frame ('-' = stdout)")
+    p.add_argument(
+        "--jsonl", default=None, metavar="FILE", help="write one JSON object per frame ('-' = stdout)"
+    )
     p.add_argument(
         "--background",
         type=Path,
         default=None,
         help="a separate clip (video or folder) of the empty scene to learn the background from",
     )
-    p.add_argument("--fps", type=float, default=None, help="frame rate for timestamps, frames/s (default: the source's)")
+    p.add_argument(
+        "--fps", type=float, default=None, help="frame rate for timestamps, frames/s (default: the source's)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--realtime",
@@ -176,7 +184,9 @@ def _learn_background(tracker: Tracker, path: Path) -> None:
     count = 0
     with FileSource(path) as bg:
         for frame in bg:
-            check_frame_size(frame.image, camera.width, camera.height, what=f"--background {path}: the frames")
+            check_frame_size(
+                frame.image, camera.width, camera.height, what=f"--background {path}: the frames"
+            )
             tracker.learn_background(frame.image)
             count += 1
     if count == 0:
@@ -184,10 +194,8 @@ def _learn_background(tracker: Tracker, path: Path) -> None:
     tracker.finish_background()
 
 
-def _with_frame(setup: object, frames: int) -> object:
-    from armtrack.io.setup import Setup, StartPose
-
-    assert isinstance(setup, Setup)
+def _with_frame(setup: Setup, frames: int) -> StartPose:
+    """The setup's start pose with its frame (the end of the background period) set to ``frames``."""
     start = setup.start
     if start is None:
         return StartPose(frames)

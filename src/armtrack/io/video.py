@@ -84,7 +84,7 @@ class FileSource:
                 img = cv2.imread(str(p), cv2.IMREAD_COLOR)
                 if img is None:
                     raise UserError(f"{p}: cannot read image")
-                yield Frame(k, k / self.fps, img)
+                yield Frame(k, k / self.fps, np.asarray(img, dtype=np.uint8))
             return
         assert self._capture is not None
         k = 0
@@ -92,7 +92,7 @@ class FileSource:
             ok, img = self._capture.read()
             if not ok or img is None:
                 break
-            yield Frame(k, k / self.fps, img)
+            yield Frame(k, k / self.fps, np.asarray(img, dtype=np.uint8))
             k += 1
 
     def close(self) -> None:

@@ -3,6 +3,9 @@
 Only what the synthetic world needs: the joint tree, the per-frame channels and the world
 positions of every joint, vectorised over frames. Units and axes are the file's own
 (CMU files are in inches-ish units with Y up); callers build a body frame from the joints.
+Two faults of real files are handled here: a bind pose (T-pose) some conversions prepend as
+frame 0 (:func:`bind_pose_frames`), and a header ``Frame Time`` known to be wrong
+(:data:`FRAME_TIME_FIXES`, or ``load_bvh(..., fps=...)``).
 """
 
 from __future__ import annotations

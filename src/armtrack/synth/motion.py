@@ -152,9 +152,12 @@ def limit_flexion(
     if not np.any(over):
         return fore_dir
     # rotate in the plane of the two segments to exactly max_rad; a forearm folded right back onto
-    # the upper arm has no such plane, so take the one through a relaxed elbow's bend direction
+    # the upper arm has no such plane, so bend it forward/back (perpendicular to the body's left axis)
     perp = fore_dir - cos[:, None] * upper_dir
     fallback = np.cross(upper_dir, np.array([0.0, 1.0, 0.0]))
+    fallback = np.where(
+        np.linalg.norm(fallback, axis=1, keepdims=True) > 1e-6, fallback, np.array([1.0, 0.0, 0.0])
+    )
     perp = _unit(np.where(np.linalg.norm(perp, axis=1, keepdims=True) > 1e-6, perp, fallback))
     fixed = math.cos(max_rad) * upper_dir + math.sin(max_rad) * perp
     return np.where(over[:, None], fixed, fore_dir)
@@ -753,9 +756,9 @@ def mocap_motion(
     """
     rt = retarget(clip, shape.side)
     n = len(rt.upper_dir)
-    duration = (n - 1) * rt.frame_time_s
     if n < 2:
         raise UserError(f"{clip.path or '<bvh>'}: a mocap clip needs at least 2 frames of motion, got {n}")
+    duration = (n - 1) * rt.frame_time_s
     if not 0.0 <= start_time_s < duration:
         raise UserError(
             f"synth: --start-time must be in [0, {duration:.2f}) s for {clip.path}, got {start_time_s}"

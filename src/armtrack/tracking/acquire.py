@@ -42,9 +42,9 @@ class AcquireOptions:
     """
 
     directions: int = 600
-    keep_upper: int = 6
-    keep_fore: int = 4
-    proposals: int = 6
+    keep_upper: int = 20
+    keep_fore: int = 3
+    proposals: int = 8
     min_score: float = 0.35
 
 
@@ -67,6 +67,7 @@ def band_scores(
     *,
     t_inside: FloatArray,
     tip_beyond: float | None = None,
+    both_sides: bool = False,
 ) -> FloatArray:
     """How well a limb band along each direction fits the mask.
 
@@ -78,6 +79,9 @@ def band_scores(
         Axial fractions sampled on the axis (expected inside the mask).
     tip_beyond : float or None
         Also sample this far beyond the end (as a fraction of the length), expected outside.
+    both_sides : bool
+        Expect both sides off the mask (a limb mask without the torso); otherwise the emptier
+        side is taken, since the other may lie on the torso.
 
     Returns
     -------
@@ -119,9 +123,10 @@ def band_scores(
     inside_score = vals[0].mean(axis=1)
     outside = np.concatenate(vals[1:], axis=1)
     # a side lying on the torso is as likely as one on the background: take the emptier side
-    side_min = np.minimum(vals[1].mean(axis=1), vals[2].mean(axis=1))
-    beyond = vals[3].mean(axis=1) if tip_beyond is not None else side_min
-    score = inside_score - 0.5 * (side_min + beyond)
+    side_a_mean, side_b_mean = vals[1].mean(axis=1), vals[2].mean(axis=1)
+    side = 0.5 * (side_a_mean + side_b_mean) if both_sides else np.minimum(side_a_mean, side_b_mean)
+    beyond = vals[3].mean(axis=1) if tip_beyond is not None else side
+    score = inside_score - 0.5 * (side + beyond)
     del outside
     result: FloatArray = np.where(ok, score, -1.0)
     return result
@@ -157,8 +162,13 @@ def propose_poses(
     limits: BodyLimits | None,
     options: AcquireOptions | None = None,
     max_flexion: float = math.radians(160.0),
+    fore_both_sides: bool = False,
 ) -> list[tuple[float, ArmPose]]:
-    """Candidate poses, best first, each with its fit score."""
+    """Candidate poses, best first, each with its fit score.
+
+    ``fore_both_sides``: the forearm's mask holds no torso (a colour mask), so both of its
+    sides should be off it.
+    """
     opts = options or AcquireOptions()
     dirs = sphere_directions(opts.directions)
     shoulder = shape.shoulder_world
@@ -190,9 +200,65 @@ def propose_poses(
             r_fo,
             t_inside=np.array([0.2, 0.4, 0.55, 0.75, 0.9]),
             tip_beyond=0.08,
+            both_sides=fore_both_sides,
         )
         for jf in np.argsort(-s_fo)[: opts.keep_fore]:
-            total = 0.4 * float(s_up[iu]) + 0.6 * float(s_fo[jf])
+            total = 0.3 * float(s_up[iu]) + 0.7 * float(s_fo[jf])
             out.append((total, ArmPose(ud.copy(), fo_dirs[jf].copy())))
     out.sort(key=lambda sp: -sp[0])
     return [sp for sp in out if sp[0] >= opts.min_score][: opts.proposals]
+
+
+def _other_root(camera_centre: FloatArray, point: FloatArray, centre: FloatArray, radius: float) -> FloatArray | None:
+    """The other point where the camera ray through ``point`` meets the sphere (centre, radius)."""
+    ray = point - camera_centre
+    dist = float(np.linalg.norm(ray))
+    if dist < 1e-9:
+        return None
+    ray /= dist
+    b = float(ray @ (camera_centre - centre))
+    c = float((camera_centre - centre) @ (camera_centre - centre)) - radius * radius
+    disc = b * b - c
+    if disc < 0:
+        return None
+    roots = (-b - math.sqrt(disc), -b + math.sqrt(disc))
+    other = roots[0] if abs(roots[1] - dist) < abs(roots[0] - dist) else roots[1]
+    if other <= 0 or abs(other - dist) < 1e-4:
+        return None
+    result: FloatArray = camera_centre + other * ray
+    return result
+
+
+def mirror_poses(camera: Camera, shape: ArmShape, pose: ArmPose) -> list[ArmPose]:
+    """``pose`` and the poses that project alike: each limb tilted the other way in depth.
+
+    The elbow may lie at either point where its camera ray meets the sphere of the upper arm's
+    length around the shoulder, and the hand tip at either point where its ray meets the sphere
+    of the forearm-and-hand length around the elbow: up to four poses with the same joint images.
+    """
+    c = camera.position
+    sh = shape.shoulder_world
+    elbow = sh + shape.upper_arm_length * pose.upper_dir
+    hand = elbow + shape.hand_reach * pose.fore_dir
+    elbows = [elbow]
+    other_elbow = _other_root(c, elbow, sh, shape.upper_arm_length)
+    if other_elbow is not None:
+        elbows.append(other_elbow)
+    out = []
+    for e in elbows:
+        # keep the hand tip's image: put it on its ray, at the forearm's reach from this elbow
+        ray = hand - c
+        ray /= np.linalg.norm(ray)
+        b = float(ray @ (c - e))
+        cc = float((c - e) @ (c - e)) - shape.hand_reach**2
+        disc = b * b - cc
+        if disc < 0:
+            continue
+        for t in (-b - math.sqrt(disc), -b + math.sqrt(disc)):
+            if t <= 0:
+                continue
+            h = c + t * ray
+            up = (e - sh) / np.linalg.norm(e - sh)
+            fo = (h - e) / np.linalg.norm(h - e)
+            out.append(ArmPose(up, fo))
+    return out or [pose]

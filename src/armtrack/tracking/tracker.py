@@ -33,6 +33,7 @@ from armtrack.estimation.measurements import (
 from armtrack.geometry.arm import (
     ArmChart,
     ArmPose,
+    joint_positions,
     joint_angles,
     pose_from_angles,
     pose_from_positions,
@@ -40,10 +41,10 @@ from armtrack.geometry.arm import (
 )
 from armtrack.geometry.camera import Camera
 from armtrack.io.setup import Setup
-from armtrack.tracking.acquire import AcquireOptions, propose_poses
+from armtrack.tracking.acquire import AcquireOptions, mirror_poses, propose_poses
 from armtrack.tracking.result import FrameResult
 from armtrack.vision.background import BackgroundLearner, BackgroundModel, BackgroundOptions, classify
-from armtrack.vision.colour import ColourOptions, LimbColours, learn_limb_colours, limb_mask
+from armtrack.vision.colour import ColourOptions, LimbColours, learn_limb_colours, limb_mask, skin_colours
 from armtrack.vision.sampling import BlurLevel, blur_level
 
 FloatArray = NDArray[np.float64]
@@ -87,6 +88,8 @@ class TrackerOptions:
     reacquire_support: float = 0.65
     #: ... and when at least this many of its contour points agree.
     reacquire_points: int = 10
+    #: Contour points a found pose is worth per metre its hand lies in front of the shoulder.
+    front_preference: float = 3.0
     #: Prior standard deviation of the angles around a found pose, rad.
     search_angle_std: float = 0.1
     #: The fine level alone is trusted when at least this share of the judged contour agrees.
@@ -187,7 +190,13 @@ class Tracker:
         fg = classify(self.background, frame_bgr)
         if int(fg.mask.sum()) < 50:
             return FrameResult(frame, time_s, status, "no foreground in view")
-        masks = [fg.mask, fg.mask] if colours is None else [limb_mask(fg.ycc, fg.mask, c) for c in colours]
+        if colours is not None:
+            masks = [limb_mask(fg.ycc, fg.mask, c) for c in colours]
+        elif opts.colour is not None:
+            # nothing learned yet: look for a bare forearm and hand by the colour of skin
+            masks = [fg.mask, limb_mask(fg.ycc, fg.mask, skin_colours())]
+        else:
+            masks = [fg.mask, fg.mask]
         levels = _Levels(masks[0], masks[1], opts.levels, (0, 0))
         coarse_u, coarse_f = levels.get(0)
         proposals = propose_poses(
@@ -198,10 +207,12 @@ class Tracker:
             limits=opts.body,
             options=opts.acquire,
             max_flexion=opts.max_elbow_flexion,
+            fore_both_sides=masks[1] is not masks[0],
         )
         best: tuple[float, _Track, Measurements] | None = None
         bias = old.state.mean[BIASES] if old is not None else np.zeros(2)
-        for _score, pose in proposals:
+        candidates = [m for _score, pose in proposals for m in mirror_poses(self.camera, self.setup.arm, pose)]
+        for pose in candidates:
             cand = self._fresh_track(pose, time_s, bias, colours, angle_std=opts.search_angle_std)
             post, meas, _, _ = self._iterate(cand.chart, cand.state, None, levels)
             if post is None or meas is None:
@@ -212,6 +223,10 @@ class Tracker:
             agree = support * judged
             if judged < 6 or support < opts.reacquire_support:
                 continue
+            # mirror images explain the image alike: prefer the hand in front of the body,
+            # where people use their hands (a fraction of a contour point per 10 cm)
+            joints = joint_positions(self.setup.arm, pose_from_angles(cand.chart, post.mean[:N_ANGLES])[0])
+            agree += opts.front_preference * (joints.hand[0] - self.setup.arm.shoulder_world[0])
             if best is None or agree > best[0]:
                 chart, state = _recentred(cand.chart, post)
                 best = (agree, _Track(chart, state, time_s, 0, colours), meas)

@@ -113,3 +113,17 @@ def limb_mask(ycc: U8Array, foreground: U8Array, colours: LimbColours) -> U8Arra
 
 
 _CLOSE_KERNEL = np.ones((3, 3), np.uint8)
+
+
+#: The chrominance box of human skin under ordinary light (OpenCV's 8-bit Cr and Cb), from the
+#: skin-detection literature (Chai and Ngan, 1999: Cr 133-173, Cb 77-127), widened a little.
+SKIN_CR = (133, 180)
+SKIN_CB = (77, 135)
+
+
+def skin_colours() -> LimbColours:
+    """A generic keep-table for a bare forearm and hand, for when no colours were learned yet."""
+    edges = np.arange(BINS) * (256 // BINS) + (256 // BINS) / 2.0  # bin centres
+    cr_ok = (edges >= SKIN_CR[0]) & (edges <= SKIN_CR[1])
+    cb_ok = (edges >= SKIN_CB[0]) & (edges <= SKIN_CB[1])
+    return LimbColours(np.outer(cr_ok, cb_ok).astype(np.float32))
