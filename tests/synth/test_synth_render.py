@@ -106,9 +106,11 @@ def test_same_seed_same_pixels_and_noise_has_the_requested_size() -> None:
 
 
 def test_motion_blur_and_jpeg_options_change_the_frames() -> None:
-    plain = make_sequence(SynthOptions(seed=0, noise=0.0, flicker=0.0, **SMALL))
-    blur = make_sequence(SynthOptions(seed=0, noise=0.0, flicker=0.0, motion_blur=4, **SMALL))
-    jpeg = make_sequence(SynthOptions(seed=0, noise=0.0, flicker=0.0, jpeg_quality=30, **SMALL))
+    # two seconds, so that the reach is well under way at its fastest frame
+    opts = {**SMALL, "seconds": 2.0}
+    plain = make_sequence(SynthOptions(seed=0, noise=0.0, flicker=0.0, **opts))
+    blur = make_sequence(SynthOptions(seed=0, noise=0.0, flicker=0.0, motion_blur=4, **opts))
+    jpeg = make_sequence(SynthOptions(seed=0, noise=0.0, flicker=0.0, jpeg_quality=30, **opts))
     speeds = np.linalg.norm(np.diff(plain.truth.hand, axis=0), axis=1)
     i = int(np.argmax(speeds)) + 1
     assert len(blur.poses(i) or []) == 4

@@ -315,7 +315,7 @@ def plot_sweep(rows: Sequence[SpeedRow], path: str | Path) -> Path:
     ax0.axhline(100 * MIN_TRACKED_SHARE, color="grey", lw=0.8, ls=":")
     ax0.set_ylabel("share, %")
     ax0.set_ylim(-3, 103)
-    ax0.legend(loc="lower left", fontsize=8)
+    ax0.legend(loc="best", fontsize=8)
     ax1.plot(speeds, rms, "o-", color="C3")
     ax1.set_ylabel("hand-tip RMS error, cm\n(median over sequences)")
     ax1.set_xlabel("speed factor (1 = natural speed)")
@@ -323,6 +323,9 @@ def plot_sweep(rows: Sequence[SpeedRow], path: str | Path) -> Path:
     ax1.set_xticks(speeds)
     ax1.set_xticklabels([_speed_label(s) for s in speeds])
     ax1.minorticks_off()
+    lo = min(float(speeds.min()), PAPER_SPEED) if len(speeds) else PAPER_SPEED
+    hi = max(float(speeds.max()), PAPER_SPEED) if len(speeds) else 1.0
+    ax1.set_xlim(lo / 1.25, hi * 1.25)
     fail = first_failing_speed(rows)
     for ax in (ax0, ax1):
         ax.axvline(PAPER_SPEED, color="k", lw=1.0, ls="--")

@@ -332,7 +332,7 @@ class Tracker:
         reason = ""
         if judged < 4:
             track.bad_frames += 1
-            reason = "no foreground where the arm should be"
+            reason = "no edge of the arm in view (the region is all foreground or all background)"
         elif support < opts.lose_support:
             track.bad_frames += 1
             reason = f"only {support:.0%} of the contour agrees with the image"
