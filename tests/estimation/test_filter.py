@@ -20,7 +20,11 @@ def _closed_form(prior: Gaussian, h, r_var, z):
     s = h @ prior.cov @ h.T + np.diag(r_var)
     k = prior.cov @ h.T @ np.linalg.inv(s)
     innov = z - h @ prior.mean
-    return prior.mean + k @ innov, (np.eye(len(prior.mean)) - k @ h) @ prior.cov, innov @ np.linalg.solve(s, innov)
+    return (
+        prior.mean + k @ innov,
+        (np.eye(len(prior.mean)) - k @ h) @ prior.cov,
+        innov @ np.linalg.solve(s, innov),
+    )
 
 
 def test_update_matches_closed_form():

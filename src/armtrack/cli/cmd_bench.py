@@ -118,7 +118,9 @@ def _run_bench(args: argparse.Namespace, tracker_options: Any) -> int:
                 bar.close()
     else:
         if sys.stderr.isatty():
-            print("armtrack bench: rendering and timing in a subprocess pinned to one core...", file=sys.stderr)
+            print(
+                "armtrack bench: rendering and timing in a subprocess pinned to one core...", file=sys.stderr
+            )
         result = run_isolated(opts, tracker_options)
     wall_s = time.perf_counter() - t0
     if args.json:

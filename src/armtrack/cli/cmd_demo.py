@@ -67,7 +67,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="time scale of the motion: 1 is natural speed, 1/3 the paper's slow pace",
     )
     p.add_argument("--seed", type=int, default=0, help="random seed of the sequence")
-    p.add_argument("--plots", action="store_true", help="write PNG plots of the errors into DIR/plots (needs --out)")
+    p.add_argument(
+        "--plots", action="store_true", help="write PNG plots of the errors into DIR/plots (needs --out)"
+    )
     p.add_argument("--json", action="store_true", help="print the evaluation as one JSON object instead")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--width", type=int, default=640, help=argparse.SUPPRESS)
@@ -84,7 +86,7 @@ def _read_frames(folder: Path, n: int) -> Iterator[NDArray[np.uint8]]:
         image = cv2.imread(str(path), cv2.IMREAD_COLOR)
         if image is None:
             raise UserError(f"{path}: cannot read the frame just written")
-        yield image
+        yield np.asarray(image, dtype=np.uint8)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -125,14 +127,18 @@ def run(args: argparse.Namespace) -> int:
     if show:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(seq), desc="demo" if args.out is None else "tracking", unit="frame", file=sys.stderr)
+        bar = tqdm(
+            total=len(seq), desc="demo" if args.out is None else "tracking", unit="frame", file=sys.stderr
+        )
 
     def tick(result: Any) -> None:
         bar.update(1)
         bar.set_postfix_str(result.status, refresh=False)
 
     try:
-        track = track_sequence(seq, tracker_options, images=images, on_frame=tick if bar is not None else None)
+        track = track_sequence(
+            seq, tracker_options, images=images, on_frame=tick if bar is not None else None
+        )
     finally:
         if bar is not None:
             bar.close()

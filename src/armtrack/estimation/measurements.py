@@ -149,7 +149,13 @@ def contour_geometry(
     parts: list[tuple[int, FloatArray, FloatArray]] = []
     for seg, (start, end, diam, d_start, d_end, span) in enumerate(segments):
         got = _segment_points(
-            camera, start, end, (diam[0] / 2.0, diam[1] / 2.0), d_start, d_end, np.linspace(span[0], span[1], k)
+            camera,
+            start,
+            end,
+            (diam[0] / 2.0, diam[1] / 2.0),
+            d_start,
+            d_end,
+            np.linspace(span[0], span[1], k),
         )
         if got is None:
             continue
@@ -325,7 +331,9 @@ def measure(
     # an edge seen by the level has a gradient of about phi'(0)/sigma = 0.4/sigma per pixel
     informative = valid & (np.linalg.norm(grad, axis=1) * level.sigma_px > 0.04)
     residual = np.where(valid, expected - value, 0.0)
-    consistent = _edge_consistent(residual, grad, geometry.normal_px[idx], informative, idx, n, level.sigma_px, options)
+    consistent = _edge_consistent(
+        residual, grad, geometry.normal_px[idx], informative, idx, n, level.sigma_px, options
+    )
     jac[~valid] = 0.0
     d_bias = np.where(valid, d_bias, 0.0)
     return Measurements(pts, residual, jac, d_bias, expected, value, informative & consistent, valid, idx)
@@ -475,7 +483,9 @@ def search_tip(
     falls = ~inside[:, 1:] & inside[:, :-1] & seen[:, 1:]
     n_steps = falls.shape[1]
     last_fall = np.where(falls.any(axis=1), n_steps - 1 - np.argmax(falls[:, ::-1], axis=1), -1)
-    filled = np.cumsum(inside, axis=1)[np.arange(rays), np.maximum(last_fall, 0)] / (np.maximum(last_fall, 0) + 1.0)
+    filled = np.cumsum(inside, axis=1)[np.arange(rays), np.maximum(last_fall, 0)] / (
+        np.maximum(last_fall, 0) + 1.0
+    )
     # a ray whose blob runs out of the image has no end in view: the tip may be beyond
     exits = ~seen.all(axis=1) & (inside[:, :][np.arange(rays), np.maximum(np.argmin(seen, axis=1) - 1, 0)])
     good = starts_in & (last_fall >= 0) & (filled >= 0.8) & ~exits

@@ -262,7 +262,8 @@ class BenchResult:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> BenchResult:
-        values = {k: (float("nan") if v is None else v) for k, v in data.items()}
+        values: dict[str, Any] = {k: (float("nan") if v is None else v) for k, v in data.items()}
+        values["stage_ms"] = {k: float("nan" if v is None else v) for k, v in data["stage_ms"].items()}
         return cls(**values)
 
 
@@ -350,9 +351,7 @@ def measure(
     keys: list[str] = []
     for r in timed_results:
         keys += [k for k in r.stage_ms if k not in keys]
-    stage_ms = {
-        k: float(np.mean([r.stage_ms[k] for r in timed_results if k in r.stage_ms])) for k in keys
-    }
+    stage_ms = {k: float(np.mean([r.stage_ms[k] for r in timed_results if k in r.stage_ms])) for k in keys}
     total_s = float(np.sum(frame_s[timed]))
     return BenchResult(
         fps=len(ms) / total_s if total_s > 0 else float("nan"),
@@ -434,7 +433,9 @@ def _child_main() -> int:
 
     opts, tracker_options, core = pickle.loads(sys.stdin.buffer.read())
     note = bench.limit_threads()
-    where = f"subprocess pinned to CPU core {core}" if core is not None else "subprocess (no CPU pinning here)"
+    where = (
+        f"subprocess pinned to CPU core {core}" if core is not None else "subprocess (no CPU pinning here)"
+    )
     result = bench.measure(opts, tracker_options, pinning=f"{where}; {note}")
     sys.stdout.write(json.dumps(result.to_dict(), allow_nan=False) + "\n")
     return 0

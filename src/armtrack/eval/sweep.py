@@ -238,7 +238,9 @@ def _speed_label(speed: float) -> str:
     return "1/3" if abs(speed - PAPER_SPEED) < 1e-9 else f"{speed:g}"
 
 
-def format_sweep(rows: Sequence[SpeedRow], *, sequences: Sequence[str] = (), wall_s: float | None = None) -> str:
+def format_sweep(
+    rows: Sequence[SpeedRow], *, sequences: Sequence[str] = (), wall_s: float | None = None
+) -> str:
     """The sweep as an aligned plain-text table, with the first failing speed beside the paper's 1/3."""
     head = ("speed", "sequences", "tracked (<10 cm)", "no loss", "hand RMS (median)", "")
     body = [

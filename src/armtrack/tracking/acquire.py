@@ -132,7 +132,15 @@ def band_scores(
     return result
 
 
-def _allowed(shape: ArmShape, dirs: FloatArray, start: FloatArray, length: float, limits: BodyLimits | None, *, hand: bool) -> NDArray[np.bool_]:
+def _allowed(
+    shape: ArmShape,
+    dirs: FloatArray,
+    start: FloatArray,
+    length: float,
+    limits: BodyLimits | None,
+    *,
+    hand: bool,
+) -> NDArray[np.bool_]:
     if limits is None:
         return np.ones(len(dirs), dtype=bool)
     end = start + length * dirs - shape.shoulder_world
@@ -176,7 +184,13 @@ def propose_poses(
     up_dirs = dirs[up_allowed]
     r_up = (shape.upper_arm_diameter[0] / 2.0, shape.upper_arm_diameter[1] / 2.0)
     s_up = band_scores(
-        camera, upper_level, shoulder, up_dirs, shape.upper_arm_length, r_up, t_inside=np.array([0.45, 0.65, 0.85])
+        camera,
+        upper_level,
+        shoulder,
+        up_dirs,
+        shape.upper_arm_length,
+        r_up,
+        t_inside=np.array([0.45, 0.65, 0.85]),
     )
     best_up = np.argsort(-s_up)[: opts.keep_upper]
     r_fo = (shape.forearm_diameter[0] / 2.0, shape.forearm_diameter[1] / 2.0)
@@ -209,7 +223,9 @@ def propose_poses(
     return [sp for sp in out if sp[0] >= opts.min_score][: opts.proposals]
 
 
-def _other_root(camera_centre: FloatArray, point: FloatArray, centre: FloatArray, radius: float) -> FloatArray | None:
+def _other_root(
+    camera_centre: FloatArray, point: FloatArray, centre: FloatArray, radius: float
+) -> FloatArray | None:
     """The other point where the camera ray through ``point`` meets the sphere (centre, radius)."""
     ray = point - camera_centre
     dist = float(np.linalg.norm(ray))

@@ -21,8 +21,12 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="frames of empty scene at the start of the source (default: the setup's [start] frame, else 40)",
     )
-    g.add_argument("--t-luma", type=float, default=bg.t_luma, help="luminance threshold T_l, in standard deviations")
-    g.add_argument("--t-chroma", type=float, default=bg.t_chroma, help="chrominance threshold T_c, in std devs")
+    g.add_argument(
+        "--t-luma", type=float, default=bg.t_luma, help="luminance threshold T_l, in standard deviations"
+    )
+    g.add_argument(
+        "--t-chroma", type=float, default=bg.t_chroma, help="chrominance threshold T_c, in std devs"
+    )
     g.add_argument("--no-shadows", action="store_true", help="do not suppress shadows in the foreground mask")
     g.add_argument("--no-gain", action="store_true", help="do not compensate global gain/exposure changes")
     g.add_argument(
@@ -30,7 +34,9 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         default=",".join(str(f) for f in _DEFAULT.levels),
         help="blur-pyramid factors, coarse to fine (1 = the paper's single level at sigma 1.66 px)",
     )
-    g.add_argument("--points-per-edge", type=int, default=ms.points_per_edge, help="contour points per limb edge")
+    g.add_argument(
+        "--points-per-edge", type=int, default=ms.points_per_edge, help="contour points per limb edge"
+    )
     g.add_argument(
         "--samples-across",
         type=int,

@@ -17,7 +17,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armtrack.estimation.constraints import BodyLimits, constraint_rows
-from armtrack.estimation.dynamics import BIAS_FORE, BIAS_UPPER, BIASES, N_ANGLES, N_STATE, VELOCITIES, Dynamics
+from armtrack.estimation.dynamics import (
+    BIAS_FORE,
+    BIAS_UPPER,
+    BIASES,
+    N_ANGLES,
+    N_STATE,
+    VELOCITIES,
+    Dynamics,
+)
 from armtrack.estimation.filter import Gaussian, Update, information_update, predict, symmetrise
 from armtrack.estimation.measurements import (
     ContourGeometry,
@@ -33,8 +41,8 @@ from armtrack.estimation.measurements import (
 from armtrack.geometry.arm import (
     ArmChart,
     ArmPose,
-    joint_positions,
     joint_angles,
+    joint_positions,
     pose_from_angles,
     pose_from_positions,
     recentre,
@@ -211,7 +219,9 @@ class Tracker:
         )
         best: tuple[float, _Track, Measurements] | None = None
         bias = old.state.mean[BIASES] if old is not None else np.zeros(2)
-        candidates = [m for _score, pose in proposals for m in mirror_poses(self.camera, self.setup.arm, pose)]
+        candidates = [
+            m for _score, pose in proposals for m in mirror_poses(self.camera, self.setup.arm, pose)
+        ]
         for pose in candidates:
             cand = self._fresh_track(pose, time_s, bias, colours, angle_std=opts.search_angle_std)
             post, meas, _, _ = self._iterate(cand.chart, cand.state, None, levels)
@@ -241,7 +251,16 @@ class Tracker:
             track.colours = self._learn_colours(frame_bgr, pose)
         self._track = track
         self._searches = 0
-        return self._result(frame, time_s, "tracking", f"found the arm ({support:.0%} agrees)", track.chart, track.state, meas, ms)
+        return self._result(
+            frame,
+            time_s,
+            "tracking",
+            f"found the arm ({support:.0%} agrees)",
+            track.chart,
+            track.state,
+            meas,
+            ms,
+        )
 
     def _fresh_track(
         self,
@@ -254,7 +273,9 @@ class Tracker:
     ) -> _Track:
         opts = self.options
         cov = np.diag(
-            [angle_std**2] * N_ANGLES + [opts.initial_velocity_std**2] * N_ANGLES + [opts.initial_bias_std_px**2] * 2
+            [angle_std**2] * N_ANGLES
+            + [opts.initial_velocity_std**2] * N_ANGLES
+            + [opts.initial_bias_std_px**2] * 2
         )
         mean = np.zeros(N_STATE)
         mean[BIASES] = bias
@@ -271,24 +292,28 @@ class Tracker:
             + [opts.initial_bias_std_px**2] * 2
         )
         chart = ArmChart.at(pose)
-        return _Track(chart, Gaussian(np.zeros(N_STATE), cov), time_s, colours=self._learn_colours(frame_bgr, pose))
+        return _Track(
+            chart, Gaussian(np.zeros(N_STATE), cov), time_s, colours=self._learn_colours(frame_bgr, pose)
+        )
 
-    def _learn_colours(self, frame_bgr: NDArray[np.uint8], pose: ArmPose) -> tuple[LimbColours, LimbColours] | None:
+    def _learn_colours(
+        self, frame_bgr: NDArray[np.uint8], pose: ArmPose
+    ) -> tuple[LimbColours, LimbColours] | None:
         """Colour models of both limbs from a frame where the arm is at ``pose``."""
         if self.options.colour is None or self.background is None:
             return None
-        from armtrack.geometry.arm import joint_positions
-
         import cv2
+
+        from armtrack.geometry.arm import joint_positions
 
         joints = joint_positions(self.setup.arm, pose)
         fg = classify(self.background, frame_bgr).mask
         masks = []
         for poly in limb_polygons(self.camera, self.setup.arm, joints):
-            m = np.zeros(fg.shape, np.uint8)
+            m: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
             if poly is not None and np.isfinite(poly).all():
                 cv2.fillPoly(m, [np.round(poly * 4).astype(np.int32)], 1, shift=2)
-                m = cv2.erode(m, np.ones((5, 5), np.uint8))
+                m = np.asarray(cv2.erode(m, np.ones((5, 5), np.uint8)), dtype=np.uint8)
             masks.append(m)
         upper, fore = learn_limb_colours(frame_bgr, fg, masks, self.options.colour)
         return upper, fore
@@ -328,7 +353,9 @@ class Tracker:
         if post is None or meas is None:
             return self._lose(frame, time_s, track, prior, "the update was singular", stage_ms)
         support, judged = _support(meas)
-        (up_support, up_judged), (fo_support, fo_judged) = _limb_support(meas, opts.measurement.points_per_edge)
+        (up_support, up_judged), (fo_support, fo_judged) = _limb_support(
+            meas, opts.measurement.points_per_edge
+        )
         reason = ""
         if judged < 4:
             track.bad_frames += 1
@@ -369,7 +396,9 @@ class Tracker:
         fine = len(opts.levels) - 1
         t_meas = 0.0
         if geom is None:
-            geom = contour_geometry(self.camera, self.setup.arm, chart, prior.mean[:N_ANGLES], opts.measurement)
+            geom = contour_geometry(
+                self.camera, self.setup.arm, chart, prior.mean[:N_ANGLES], opts.measurement
+            )
         upd, meas, geom, dt = self._level_update(chart, prior, prior.mean, geom, levels, fine, search=True)
         t_meas += dt
         if upd is None:
@@ -439,7 +468,9 @@ class Tracker:
             if found is not None and np.isfinite(found).all():
                 # gate: a found tip the prediction cannot explain is something else's end
                 j_tip = geom.d_uv_d_angles[-1]
-                s_cov = j_tip @ prior.cov[:N_ANGLES, :N_ANGLES] @ j_tip.T + np.eye(2) * opts.search_sigma_px**2
+                s_cov = (
+                    j_tip @ prior.cov[:N_ANGLES, :N_ANGLES] @ j_tip.T + np.eye(2) * opts.search_sigma_px**2
+                )
                 innov = found - geom.uv_px[-1]
                 if float(innov @ np.linalg.solve(s_cov, innov)) > opts.tip_gate:
                     found = None
@@ -529,7 +560,13 @@ class Tracker:
 class _Levels:
     """The blur pyramid of both limb masks, each level made when first asked for."""
 
-    def __init__(self, upper: NDArray[np.uint8], fore: NDArray[np.uint8], factors: tuple[int, ...], origin: tuple[int, int]):
+    def __init__(
+        self,
+        upper: NDArray[np.uint8],
+        fore: NDArray[np.uint8],
+        factors: tuple[int, ...],
+        origin: tuple[int, int],
+    ):
         self._masks = (upper, fore)
         self._factors = factors
         self._origin = origin

@@ -122,7 +122,7 @@ def build_model(
     grid = np.stack([gy.ravel(), gx.ravel()], axis=1)
     mean32 = mean.astype(np.float32)
     sigma32 = sigma.astype(np.float32)
-    inv_luma = 1.0 / np.maximum(mean32[..., 0], 1.0)
+    inv_luma = (1.0 / np.maximum(mean32[..., 0], 1.0)).astype(np.float32)
     chroma_offset = np.ascontiguousarray(mean32[..., 1:] - 128.0)
     shadow_tol = options.shadow_chroma_tol + options.t_chroma * np.maximum(sigma32[..., 1], sigma32[..., 2])
     return BackgroundModel(
@@ -199,7 +199,7 @@ def classify(
             f"{model.shape[1]}x{model.shape[0]}"
         )
     x0, y0, x1, y1 = roi if roi is not None else (0, 0, model.shape[1], model.shape[0])
-    ycc = cv2.cvtColor(frame_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2YCrCb)
+    ycc = np.asarray(cv2.cvtColor(frame_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2YCrCb), dtype=np.uint8)
     opts = model.options
     gain = 1.0
     if opts.gain_compensation:

@@ -81,7 +81,7 @@ def learn_limb_colours(
         Where each limb is (the model's silhouette at a known pose, shrunk a little).
     """
     opts = options or ColourOptions()
-    ycc = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2YCrCb)
+    ycc = np.asarray(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2YCrCb), dtype=np.uint8)
     fg = foreground.astype(bool)
     any_limb = np.zeros_like(fg)
     for m in limb_masks:
@@ -106,10 +106,9 @@ def limb_mask(ycc: U8Array, foreground: U8Array, colours: LimbColours) -> U8Arra
     """Foreground pixels (0/1) of ``ycc`` (an (h, w, 3) YCrCb image) whose colour the limb keeps."""
     if not colours.removes_anything:
         return foreground
-    keep = cv2.calcBackProject([ycc], [1, 2], colours.keep, _RANGES, 1.0)
+    keep = np.asarray(cv2.calcBackProject([ycc], [1, 2], colours.keep, _RANGES, 1.0), dtype=np.uint8)
     # a closing fills the speckle where a limb's shaded side strays into the rest's colours
-    result: U8Array = cv2.morphologyEx(foreground & keep, cv2.MORPH_CLOSE, _CLOSE_KERNEL)
-    return result
+    return np.asarray(cv2.morphologyEx(foreground & keep, cv2.MORPH_CLOSE, _CLOSE_KERNEL), dtype=np.uint8)
 
 
 _CLOSE_KERNEL = np.ones((3, 3), np.uint8)

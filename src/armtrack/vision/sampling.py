@@ -61,10 +61,14 @@ def blur_level(
     img = mask.astype(np.float32)
     if factor > 1:
         h, w = img.shape
-        img = cv2.resize(img, (max(1, w // factor), max(1, h // factor)), interpolation=cv2.INTER_AREA)
+        img = np.asarray(
+            cv2.resize(img, (max(1, w // factor), max(1, h // factor)), interpolation=cv2.INTER_AREA),
+            dtype=np.float32,
+        )
     radius = max(1, int(math.ceil(3.0 * sigma_px)))
-    blurred = cv2.GaussianBlur(
-        img, (2 * radius + 1, 2 * radius + 1), sigma_px, borderType=cv2.BORDER_REPLICATE
+    blurred = np.asarray(
+        cv2.GaussianBlur(img, (2 * radius + 1, 2 * radius + 1), sigma_px, borderType=cv2.BORDER_REPLICATE),
+        dtype=np.float32,
     )
     return BlurLevel(blurred, factor, origin_px, effective_sigma(factor, sigma_px))
 
