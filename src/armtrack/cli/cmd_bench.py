@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from armtrack.cli.cmd_demo import speed_factor
 from armtrack.errors import UserError
 from armtrack.tracking.options import add_tracker_arguments, tracker_options_from_args
 
@@ -35,11 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--seconds",
         type=float,
         default=None,
-        help="motion duration of each sequence, s (default: bench, just enough for --frames; "
-        "sweep, 8; sweep --quick, 4)",
+        help="motion duration of each sequence, s (None: for the timing just enough for --frames; "
+        "for the sweep 8, or 4 with --quick)",
     )
     p.add_argument(
-        "--speed", type=float, default=1.0 / 3.0, help="bench: speed factor of the motion (1/3 = the paper's)"
+        "--speed", type=speed_factor, default="1/3", help="bench: speed factor of the motion (1 = natural)"
     )
     p.add_argument("--seed", type=int, default=0, help="bench: random seed of the sequence")
     p.add_argument(
@@ -62,7 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--mocap-dir",
         type=Path,
         default=None,
-        help="folder of BVH clips (default: ../shared/data/mocap beside the project root)",
+        help="folder of BVH clips (None: ../shared/data/mocap beside the project root)",
     )
     g.add_argument("--reaches", type=int, default=3, help="reach sequences per speed (seeds 0..N-1)")
     g.add_argument("--workers", type=int, default=2, help="worker processes over (sequence, speed) jobs")
@@ -103,7 +104,8 @@ def _run_bench(args: argparse.Namespace, tracker_options: Any) -> int:
     opts.validate()
     t0 = time.perf_counter()
     if args.in_process:
-        bar = _progress_bar(2 * (40 + opts.warmup + opts.frames), "bench")
+        n_bg = opts.synth_options().background_frames
+        bar = _progress_bar(2 * (n_bg + opts.warmup + opts.frames), "bench")
 
         def progress(stage: str, done: int, total: int) -> None:
             if bar is not None:

@@ -113,19 +113,25 @@ def information_update(
     n = len(prior.mean)
     x_i = prior.mean if linearised_at is None else linearised_at
     z_prior = z + h @ (x_i - prior.mean)
-    if not (np.isfinite(z_prior).all() and np.isfinite(h).all() and np.isfinite(weights).all()):
+    if not (
+        np.isfinite(z_prior).all()
+        and np.isfinite(h).all()
+        and np.isfinite(weights).all()
+        and np.isfinite(prior.cov).all()
+    ):
         return Update(prior, z_prior, float("nan"), ok=False)
     try:
-        p_factor = cho_factor(prior.cov, lower=True)
-        info = cho_solve(p_factor, np.eye(n))
+        # inputs are checked finite above, so SciPy's own checks are skipped
+        p_factor = cho_factor(prior.cov, lower=True, check_finite=False)
+        info = cho_solve(p_factor, np.eye(n), check_finite=False)
         hw = h.T * weights  # (n, m)
         info_post = symmetrise(info + hw @ h)
-        post_factor = cho_factor(info_post, lower=True)
+        post_factor = cho_factor(info_post, lower=True, check_finite=False)
     except LinAlgError:
         return Update(prior, z_prior, float("nan"), ok=False)
     b = hw @ z_prior
-    delta = cho_solve(post_factor, b)
-    cov = symmetrise(cho_solve(post_factor, np.eye(n)))
+    delta = cho_solve(post_factor, b, check_finite=False)
+    cov = symmetrise(cho_solve(post_factor, np.eye(n), check_finite=False))
     # z^T S^-1 z = z^T W z - b^T (P^-1 + H^T W H)^-1 b  (matrix inversion lemma)
     nis = float(z_prior @ (weights * z_prior) - b @ delta)
     return Update(Gaussian(prior.mean + delta, cov), z_prior, nis)

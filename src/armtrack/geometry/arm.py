@@ -69,6 +69,11 @@ class JointPositions:
     hand: FloatArray
 
 
+def _cross(x: FloatArray, y: FloatArray) -> FloatArray:
+    """Cross product of two (3,) vectors (np.cross is slow for tiny arrays)."""
+    return np.array([x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]])
+
+
 def _unit(v: FloatArray) -> FloatArray:
     v = np.asarray(v, dtype=float)
     n = np.linalg.norm(v)
@@ -82,8 +87,8 @@ def tangent_basis(direction: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Two unit vectors completing ``direction`` to a right-handed orthonormal frame."""
     d = _unit(direction)
     helper = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    e1 = _unit(np.cross(helper, d))
-    e2 = np.cross(d, e1)
+    e1 = _unit(_cross(helper, d))
+    e2 = _cross(d, e1)
     return e1, e2
 
 
@@ -164,7 +169,7 @@ def recentre(chart: SphereChart, direction: FloatArray) -> SphereChart:
     """
     d1 = _unit(direction)
     d0 = chart.centre
-    axis = np.cross(d0, d1)
+    axis = _cross(d0, d1)
     s = np.linalg.norm(axis)
     c = float(d0 @ d1)
     if s < 1e-12:
@@ -174,7 +179,7 @@ def recentre(chart: SphereChart, direction: FloatArray) -> SphereChart:
     rot = np.eye(3) + s * kx + (1.0 - c) * (kx @ kx)
     e1 = rot @ chart.e1
     e1 = _unit(e1 - (e1 @ d1) * d1)
-    e2 = np.cross(d1, e1)
+    e2 = _cross(d1, e1)
     return SphereChart(d1, e1, e2)
 
 

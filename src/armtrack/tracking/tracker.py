@@ -91,15 +91,22 @@ class TrackerOptions:
     #: as in the paper).
     acquire: AcquireOptions | None = field(default_factory=AcquireOptions)
     #: Search on every n-th frame while lost (a search costs tens of milliseconds).
-    search_every: int = 2
+    search_every: int = 3
     #: A found pose is taken when at least this share of its contour agrees with the image.
     reacquire_support: float = 0.65
     #: ... and when at least this many of its contour points agree.
     reacquire_points: int = 10
-    #: Contour points a found pose is worth per metre its hand lies in front of the shoulder.
-    front_preference: float = 3.0
+    #: Found poses that explain within this many contour points of the best are ties, which the
+    #: hand's place in front of the body breaks.
+    tie_points: float = 0.5
+    #: How many of the best proposals of a search are refined (each with its mirror images).
+    refine_proposals: int = 8
     #: Prior standard deviation of the angles around a found pose, rad.
     search_angle_std: float = 0.1
+    #: Re-estimate the global gain every this many frames.
+    gain_every: int = 4
+    #: The iterations stop when an update moves no contour point by more than this, pixels.
+    converged_px: float = 1.0
     #: The fine level alone is trusted when at least this share of the judged contour agrees.
     accept_support: float = 0.7
     initial_angle_std: float = 0.02
@@ -148,6 +155,8 @@ class Tracker:
         self._track: _Track | None = None
         self._status = "init"
         self._searches = 0
+        self._gain: float | None = None
+        self._frames_since_gain = 0
 
     # ------------------------------------------------------------------ background
     def learn_background(self, frame_bgr: NDArray[np.uint8]) -> None:
@@ -217,34 +226,36 @@ class Tracker:
             max_flexion=opts.max_elbow_flexion,
             fore_both_sides=masks[1] is not masks[0],
         )
-        best: tuple[float, _Track, Measurements] | None = None
         bias = old.state.mean[BIASES] if old is not None else np.zeros(2)
         candidates = [
-            m for _score, pose in proposals for m in mirror_poses(self.camera, self.setup.arm, pose)
+            m
+            for _score, pose in proposals[: opts.refine_proposals]
+            for m in mirror_poses(self.camera, self.setup.arm, pose)
         ]
+        found: list[tuple[float, float, _Track, Measurements]] = []
         for pose in candidates:
             cand = self._fresh_track(pose, time_s, bias, colours, angle_std=opts.search_angle_std)
             post, meas, _, _ = self._iterate(cand.chart, cand.state, None, levels)
             if post is None or meas is None:
                 continue
             support, judged = _support(meas)
-            # the pose that explains the most of its contour wins: a limb hidden in a flat region
-            # (inside the torso) explains nothing, however well the rest agrees
-            agree = support * judged
             if judged < 6 or support < opts.reacquire_support:
                 continue
-            # mirror images explain the image alike: prefer the hand in front of the body,
-            # where people use their hands (a fraction of a contour point per 10 cm)
             joints = joint_positions(self.setup.arm, pose_from_angles(cand.chart, post.mean[:N_ANGLES])[0])
-            agree += opts.front_preference * (joints.hand[0] - self.setup.arm.shoulder_world[0])
-            if best is None or agree > best[0]:
-                chart, state = _recentred(cand.chart, post)
-                best = (agree, _Track(chart, state, time_s, 0, colours), meas)
+            chart, state = _recentred(cand.chart, post)
+            # the pose that explains the most of its contour: a limb hidden in a flat region
+            # (inside the torso) explains nothing, however well the rest agrees
+            agree = support * judged
+            found.append((agree, float(joints.hand[0]), _Track(chart, state, time_s, 0, colours), meas))
         ms = {"search": (time.perf_counter() - t0) * 1e3}
         del full
-        if best is None or best[0] < opts.reacquire_points:
+        if not found or max(f[0] for f in found) < opts.reacquire_points:
             return FrameResult(frame, time_s, status, reason, stage_ms=ms)
-        _, track, meas = best
+        # mirror images explain the image alike: among the poses that explain nearly as much as
+        # the best, take the one whose hand is farthest in front, where people use their hands
+        top = max(f[0] for f in found)
+        ties = [f for f in found if f[0] >= top - opts.tie_points]
+        _, _, track, meas = max(ties, key=lambda f: f[1])
         support, _ = _support(meas)
         if track.colours is None and opts.colour is not None:
             pose, _, _ = pose_from_angles(track.chart, track.state.mean[:N_ANGLES])
@@ -337,7 +348,11 @@ class Tracker:
         roi = _roi(geom, self.camera, max(opts.levels), opts)
         if roi is None:
             return self._lose(frame, time_s, track, prior, "the predicted arm left the image", {})
-        fg = classify(self.background, frame_bgr, roi=roi)
+        # auto exposure drifts slowly: the gain is re-estimated every few frames
+        reuse = self._gain is not None and self._frames_since_gain < opts.gain_every
+        fg = classify(self.background, frame_bgr, roi=roi, gain=self._gain if reuse else None)
+        self._frames_since_gain = self._frames_since_gain + 1 if reuse else 1
+        self._gain = fg.gain
         masks = [fg.mask, fg.mask]
         if track.colours is not None:
             masks = [limb_mask(fg.ycc, fg.mask, c) for c in track.colours]
@@ -405,7 +420,10 @@ class Tracker:
             return None, None, geom, t_meas
         support, judged = _support(meas)
         if support >= opts.accept_support and judged >= 4:
-            schedule = [fine]
+            # a second Gauss-Newton step only where the first moved the contour noticeably
+            step = upd.state.mean[:N_ANGLES] - prior.mean[:N_ANGLES]
+            moved_px = float(np.abs(np.einsum("nip,p->ni", geom.d_uv_d_angles, step)).max())
+            schedule = [fine] if moved_px > opts.converged_px else []
         else:
             schedule = list(range(fine + 1)) + [fine] if fine > 0 else [fine]
             upd = None
@@ -419,7 +437,6 @@ class Tracker:
             if upd is None:
                 return None, None, geom, t_meas
             x_i = upd.state.mean
-        assert upd is not None
         return upd.state, meas, geom, t_meas
 
     def _level_update(

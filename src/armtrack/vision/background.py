@@ -178,6 +178,7 @@ def classify(
     frame_bgr: U8Array,
     *,
     roi: tuple[int, int, int, int] | None = None,
+    gain: float | None = None,
 ) -> Foreground:
     """Classify a frame into foreground (1) and background (0).
 
@@ -187,6 +188,8 @@ def classify(
     frame_bgr : (H, W, 3) uint8 array
     roi : (x0, y0, x1, y1) or None
         Only this pixel rectangle is classified; the results cover just that rectangle.
+    gain : float or None
+        The luminance gain to undo; None estimates it from this frame.
 
     Returns
     -------
@@ -201,9 +204,11 @@ def classify(
     x0, y0, x1, y1 = roi if roi is not None else (0, 0, model.shape[1], model.shape[0])
     ycc = np.asarray(cv2.cvtColor(frame_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2YCrCb), dtype=np.uint8)
     opts = model.options
-    gain = 1.0
-    if opts.gain_compensation:
+    if not opts.gain_compensation:
+        gain = 1.0
+    elif gain is None:
         gain = estimate_gain(model, frame_bgr)
+    if opts.gain_compensation:
         if abs(gain - 1.0) > 0.004:
             ycc = ycc.copy()
             ycc[..., 0] = cv2.convertScaleAbs(ycc[..., 0], alpha=1.0 / gain)
