@@ -437,6 +437,8 @@ class Tracker:
             if upd is None:
                 return None, None, geom, t_meas
             x_i = upd.state.mean
+        if upd is None:  # not reached: either the first update or the schedule's last stands
+            return None, None, geom, t_meas
         return upd.state, meas, geom, t_meas
 
     def _level_update(
