@@ -174,7 +174,7 @@ def make_arm_measures(path: Path = DOCS / "arm_measures.png") -> Path:
 
     # the axis and the joint centres
     _dashed(img, (sx - 40, sy), (hx + 30, sy), INK, dash=6.0)
-    for x, name in ((sx, "shoulder"), (ex, "elbow"), (wx, "wrist")):
+    for x in (sx, ex, wx):
         cv2.circle(img, _p((x, sy)), 7 * SS, (255, 255, 255), -1, cv2.LINE_AA)
         cv2.circle(img, _p((x, sy)), 7 * SS, INK, SS * 2, cv2.LINE_AA)
     cv2.circle(img, _p((hx, sy)), 6 * SS, INK, -1, cv2.LINE_AA)
@@ -197,7 +197,14 @@ def make_arm_measures(path: Path = DOCS / "arm_measures.png") -> Path:
     # (x of the arrow, radius, name, where, label row, label alignment)
     diam = (
         (sx + 26, r_s, f"upper_arm_diameter[0]  {arm.upper_arm_diameter[0]:.3f} m", "at the armpit", 0, "c"),
-        (ex - 24, r_e, f"upper_arm_diameter[1]  {arm.upper_arm_diameter[1]:.3f} m", "above the elbow", 1, "r"),
+        (
+            ex - 24,
+            r_e,
+            f"upper_arm_diameter[1]  {arm.upper_arm_diameter[1]:.3f} m",
+            "above the elbow",
+            1,
+            "r",
+        ),
         (ex + 26, r_e2, f"forearm_diameter[0]  {arm.forearm_diameter[0]:.3f} m", "below the elbow", 0, "l"),
         (wx - 14, r_w, f"forearm_diameter[1]  {arm.forearm_diameter[1]:.3f} m", "at the wrist", 1, "c"),
     )
@@ -233,10 +240,21 @@ def make_arm_measures(path: Path = DOCS / "arm_measures.png") -> Path:
     _text(img, "y: into the page (person's left)", (ox + 78, oy - 22), 0.45, (60, 150, 40))
 
     # title and the rule for diameters
-    _text(img, "Right arm seen from its side, held toward the camera (default shape numbers)", (20, 32), 0.7,
-          INK, bold=True)
-    _text(img, "lengths: along the limb axis between joint centres    diameters: circumference / pi", (20, 58),
-          0.55, (90, 90, 90))
+    _text(
+        img,
+        "Right arm seen from its side, held toward the camera (default shape numbers)",
+        (20, 32),
+        0.7,
+        INK,
+        bold=True,
+    )
+    _text(
+        img,
+        "lengths: along the limb axis between joint centres    diameters: circumference / pi",
+        (20, 58),
+        0.55,
+        (90, 90, 90),
+    )
 
     out = cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA)
     cv2.imwrite(str(path), out, [cv2.IMWRITE_PNG_COMPRESSION, 9])

@@ -60,6 +60,17 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run)
 
 
+def _sequence_media(source: str) -> str:
+    """A sequence folder's video (or frames folder), as FORMATS.md lays it out; else ``source``."""
+    folder = Path(source)
+    if folder.is_dir():
+        if (folder / "video.mp4").is_file():
+            return str(folder / "video.mp4")
+        if (folder / "frames").is_dir():
+            return str(folder / "frames")
+    return source
+
+
 def _is_camera(source: str) -> bool:
     return source.isdigit() or source.startswith("/dev/")
 
@@ -118,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
             from armtrack.live.capture import LatestFrameCapture
 
             capture = LatestFrameCapture(
-                int(source) if source.isdigit() else source,
+                int(source) if source.isdigit() else _sequence_media(source),
                 fps=args.fps or (None if _is_camera(source) else setup.camera.fps),
                 realtime=True,
             )
