@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -204,7 +205,7 @@ class Tracker:
         t0 = time.perf_counter()
         full = (0, 0, self.camera.width, self.camera.height)
         colours = old.colours if old is not None else None
-        fg = classify(self.background, frame_bgr)
+        fg = classify(self.background, frame_bgr, roi=full)
         if int(fg.mask.sum()) < 50:
             return FrameResult(frame, time_s, status, "no foreground in view")
         if colours is not None:
@@ -214,7 +215,8 @@ class Tracker:
             masks = [fg.mask, limb_mask(fg.ycc, fg.mask, skin_colours())]
         else:
             masks = [fg.mask, fg.mask]
-        levels = _Levels(masks[0], masks[1], opts.levels, (0, 0))
+        found_masks = (masks[0], masks[1])
+        levels = _Levels(lambda roi: found_masks, opts.levels, full, full)
         coarse_u, coarse_f = levels.get(0)
         proposals = propose_poses(
             self.camera,
@@ -248,7 +250,6 @@ class Tracker:
             agree = support * judged
             found.append((agree, float(joints.hand[0]), _Track(chart, state, time_s, 0, colours), meas))
         ms = {"search": (time.perf_counter() - t0) * 1e3}
-        del full
         if not found or max(f[0] for f in found) < opts.reacquire_points:
             return FrameResult(frame, time_s, status, reason, stage_ms=ms)
         # mirror images explain the image alike: among the poses that explain nearly as much as
@@ -345,18 +346,25 @@ class Tracker:
             self.camera, self.setup.arm, track.chart, prior.mean[:N_ANGLES], opts.measurement
         )
         t1 = time.perf_counter()
-        roi = _roi(geom, self.camera, max(opts.levels), opts)
-        if roi is None:
+        wide = _roi(geom, self.camera, max(opts.levels), opts)
+        if wide is None:
             return self._lose(frame, time_s, track, prior, "the predicted arm left the image", {})
+        # the fine level alone needs only a narrow margin; the pyramid, when it is needed, a wide one
+        fine = _roi(geom, self.camera, min(opts.levels), opts) or wide
         # auto exposure drifts slowly: the gain is re-estimated every few frames
         reuse = self._gain is not None and self._frames_since_gain < opts.gain_every
-        fg = classify(self.background, frame_bgr, roi=roi, gain=self._gain if reuse else None)
+        gain = self._gain if reuse else None
         self._frames_since_gain = self._frames_since_gain + 1 if reuse else 1
-        self._gain = fg.gain
-        masks = [fg.mask, fg.mask]
-        if track.colours is not None:
-            masks = [limb_mask(fg.ycc, fg.mask, c) for c in track.colours]
-        levels = _Levels(masks[0], masks[1], opts.levels, (roi[0], roi[1]))
+
+        def make_masks(roi: tuple[int, int, int, int]) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+            fg = classify(self.background, frame_bgr, roi=roi, gain=gain)  # type: ignore[arg-type]
+            self._gain = fg.gain
+            if track.colours is None:
+                return fg.mask, fg.mask
+            upper, fore = (limb_mask(fg.ycc, fg.mask, c) for c in track.colours)
+            return upper, fore
+
+        levels = _Levels(make_masks, opts.levels, fine, wide)
         t2 = time.perf_counter()
         post, meas, geom_last, t_meas = self._iterate(track.chart, prior, geom, levels)
         t3 = time.perf_counter()
@@ -427,6 +435,7 @@ class Tracker:
         else:
             schedule = list(range(fine + 1)) + [fine] if fine > 0 else [fine]
             upd = None
+            levels.widen()
         x_i = prior.mean if upd is None else upd.state.mean
         for k, level in enumerate(schedule):
             g = geom if (k == 0 and upd is None) else None
@@ -577,28 +586,46 @@ class Tracker:
 
 
 class _Levels:
-    """The blur pyramid of both limb masks, each level made when first asked for."""
+    """The blur pyramid of both limb masks, each level made when first asked for.
+
+    The masks are classified over the narrow rectangle the fine level needs, and over the wide
+    one of the whole pyramid only once a coarse level is asked for (then every level uses it).
+    """
 
     def __init__(
         self,
-        upper: NDArray[np.uint8],
-        fore: NDArray[np.uint8],
+        make_masks: Callable[[tuple[int, int, int, int]], tuple[NDArray[np.uint8], NDArray[np.uint8]]],
         factors: tuple[int, ...],
-        origin: tuple[int, int],
+        fine_roi: tuple[int, int, int, int],
+        wide_roi: tuple[int, int, int, int],
     ):
-        self._masks = (upper, fore)
+        self._make = make_masks
         self._factors = factors
-        self._origin = origin
-        self._made: dict[int, tuple[BlurLevel, BlurLevel]] = {}
+        self._rois = (fine_roi, wide_roi)
+        self._wide = fine_roi == wide_roi
+        self._masks: dict[bool, tuple[NDArray[np.uint8], NDArray[np.uint8]]] = {}
+        self._made: dict[tuple[bool, int], tuple[BlurLevel, BlurLevel]] = {}
+
+    def widen(self) -> None:
+        """From now on, every level covers the wide rectangle."""
+        self._wide = True
 
     def get(self, level: int) -> tuple[BlurLevel, BlurLevel]:
-        if level not in self._made:
-            f = self._factors[level]
-            up = blur_level(self._masks[0], factor=f, origin_px=self._origin)
-            same = self._masks[1] is self._masks[0]
-            fo = up if same else blur_level(self._masks[1], factor=f, origin_px=self._origin)
-            self._made[level] = (up, fo)
-        return self._made[level]
+        f = self._factors[level]
+        if f > 1:
+            self._wide = True
+        wide = self._wide
+        key = (wide, level)
+        if key not in self._made:
+            roi = self._rois[1] if wide else self._rois[0]
+            if wide not in self._masks:
+                self._masks[wide] = self._make(roi)
+            upper, fore = self._masks[wide]
+            origin = (roi[0], roi[1])
+            up = blur_level(upper, factor=f, origin_px=origin)
+            fo = up if fore is upper else blur_level(fore, factor=f, origin_px=origin)
+            self._made[key] = (up, fo)
+        return self._made[key]
 
 
 def _roi(
@@ -611,6 +638,11 @@ def _roi(
     pts = geom.uv_px[geom.valid]
     if len(pts) == 0:
         return None
+    if geom.valid[-1] and opts.tip_search:
+        # the hand-tip search looks beyond the predicted tip
+        reach = geom.wrist_uv_px + 1.6 * (geom.uv_px[-1] - geom.wrist_uv_px)
+        if np.isfinite(reach).all():
+            pts = np.vstack([pts, reach])
     sigma = effective_sigma(coarsest)
     margin = max(abs(o) for o in opts.measurement.offsets) * sigma + 3.0 * sigma + 4.0
     x0 = int(max(0, math.floor(pts[:, 0].min() - margin)))
