@@ -6,19 +6,7 @@ import numpy as np
 import pytest
 
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
-from armtrack.geometry.camera import Camera
-from armtrack.io.setup import paper_camera
 from armtrack.tracking.result import FrameResult
-
-
-@pytest.fixture
-def camera() -> Camera:
-    return paper_camera()
-
-
-@pytest.fixture
-def arm() -> ArmShape:
-    return ArmShape()
 
 
 @pytest.fixture

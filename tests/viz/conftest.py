@@ -7,23 +7,12 @@ import pytest
 
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
 from armtrack.geometry.camera import Camera
-from armtrack.io.setup import paper_camera
 from armtrack.tracking.result import FrameResult
 
 
 def _unit(v: list[float]) -> np.ndarray:
     a = np.asarray(v, dtype=float)
     return a / np.linalg.norm(a)
-
-
-@pytest.fixture
-def camera() -> Camera:
-    return paper_camera()
-
-
-@pytest.fixture
-def arm() -> ArmShape:
-    return ArmShape()
 
 
 @pytest.fixture

@@ -1,0 +1,84 @@
+"""Issue-3 figures: track synthetic sequences at the paper's pace and score them.
+
+Run by hand (a few minutes on 2 cores): ``.venv/bin/python docs/figures.py [--speed 0.333]``.
+Prints a Markdown table of the evaluation figures per sequence and over all of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+from pathlib import Path
+
+MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mocap"
+
+#: (name, SynthOptions keyword arguments)
+SEQUENCES = [
+    ("reach seed 0", {"motion": "reach", "seed": 0, "seconds": 12.0}),
+    ("reach seed 1", {"motion": "reach", "seed": 1, "seconds": 12.0}),
+    ("reach seed 2", {"motion": "reach", "seed": 2, "seconds": 12.0}),
+    ("repeat", {"motion": "repeat", "seed": 0, "seconds": 40.0}),
+    *[
+        (f"mocap {name}", {"motion": "mocap", "bvh": str(MOCAP / f"{name}.bvh"), "seconds": 12.0})
+        for name in (
+            "cmu_02_05_punch_strike_ccrig",
+            "cmu_02_06_lift_arm_ccrig",
+            "cmu_02_10_wash_self_ccrig",
+            "cmu_13_26_direct_traffic_wave",
+            "cmu_13_29_jumping_jacks_twists",
+            "cmu_141_16_wave_hello",
+        )
+    ],
+]
+
+
+def run(job: tuple[str, dict[str, object], float]) -> tuple[str, dict[str, object]]:
+    name, kwargs, speed = job
+    import cv2
+
+    cv2.setNumThreads(1)
+    from armtrack.eval.bench import score_track, track_sequence
+    from armtrack.synth.sequence import SynthOptions, make_sequence
+
+    seq = make_sequence(SynthOptions(speed=speed, **kwargs))  # type: ignore[arg-type]
+    tracked = track_sequence(seq)
+    return name, score_track(seq, tracked.results).to_dict()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--speed", type=float, default=1 / 3, help="motion speed factor (1 = natural)")
+    ap.add_argument("--json", action="store_true", help="print the per-sequence figures as JSON")
+    args = ap.parse_args()
+    with mp.Pool(2) as pool:
+        results = pool.map(run, [(n, k, args.speed) for n, k in SEQUENCES])
+    if args.json:
+        print(json.dumps(dict(results), indent=1))
+        return
+    print(
+        "| sequence | hand RMS (cm) | LOS max (%) | LOS p95 (%) | tracked | first loss (s) "
+        "| repeatability (cm) |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+
+    def cell(v: object, scale: float = 1.0, fmt: str = "{:.1f}") -> str:
+        return "never" if v is None else fmt.format(float(v) * scale)  # type: ignore[arg-type]
+
+    for name, d in results:
+        rep = d.get("repeatability_std_m")
+        print(
+            f"| {name} | {cell(d['hand_rms_m'], 100)} | {cell(d['los_max_pct'])} | {cell(d['los_p95_pct'])} "
+            f"| {cell(d['tracked_share'], 100, '{:.0f} %')} | {cell(d['time_to_first_loss_s'])} "
+            f"| {'-' if rep is None else cell(rep, 100)} |"
+        )
+    shares = [float(d["tracked_share"]) for _, d in results]  # type: ignore[arg-type]
+    no_loss = sum(d["time_to_first_loss_s"] is None for _, d in results)
+    print(
+        f"\nmean tracked share {sum(shares) / len(shares):.1%}; "
+        f"no loss in {no_loss} of {len(results)} sequences"
+    )
+
+
+if __name__ == "__main__":
+    main()
