@@ -44,6 +44,7 @@ from armtrack.geometry.arm import (
     ArmPose,
     joint_angles,
     joint_positions,
+    joint_positions_with_jacobian,
     pose_from_angles,
     pose_from_positions,
     recentre,
@@ -369,14 +370,13 @@ class Tracker:
         post, meas, geom_last, t_meas = self._iterate(track.chart, prior, geom, levels)
         t3 = time.perf_counter()
         stage_ms = {
-            "preprocess": (t2 - t1) * 1e3,
-            "measure": (t_meas + (t1 - t0)) * 1e3,
+            "preprocess": (t2 - t1 + levels.elapsed_s) * 1e3,
+            "measure": (t_meas - levels.elapsed_s + (t1 - t0)) * 1e3,
             "filter": (t3 - t2 - t_meas) * 1e3,
         }
         if post is None or meas is None:
             return self._lose(frame, time_s, track, prior, "the update was singular", stage_ms)
-        support, judged = _support(meas)
-        (up_support, up_judged), (fo_support, fo_judged) = _limb_support(
+        (support, judged), (up_support, up_judged), (fo_support, fo_judged) = _limb_support(
             meas, opts.measurement.points_per_edge
         )
         reason = ""
@@ -551,10 +551,11 @@ class Tracker:
             # what the filter holds now is not to be trusted: leave the positions unknown
             return FrameResult(frame, time_s, status, reason, stage_ms=stage_ms)
         arm = self.setup.arm
-        pose, _, _ = pose_from_angles(chart, state.mean[:N_ANGLES])
-        from armtrack.geometry.arm import joint_positions_with_jacobian
-
         joints, d_joints = joint_positions_with_jacobian(arm, chart, state.mean[:N_ANGLES])
+        pose = ArmPose(
+            (joints.elbow - joints.shoulder) / arm.upper_arm_length,
+            (joints.hand - joints.elbow) / arm.hand_reach,
+        )
         hand_cov = d_joints[2] @ state.cov[:N_ANGLES, :N_ANGLES] @ d_joints[2].T
         ang = joint_angles(pose)
         angles = np.array(
@@ -605,6 +606,8 @@ class _Levels:
         self._wide = fine_roi == wide_roi
         self._masks: dict[bool, tuple[NDArray[np.uint8], NDArray[np.uint8]]] = {}
         self._made: dict[tuple[bool, int], tuple[BlurLevel, BlurLevel]] = {}
+        #: Seconds spent classifying and blurring (the pre-processing stage).
+        self.elapsed_s = 0.0
 
     def widen(self) -> None:
         """From now on, every level covers the wide rectangle."""
@@ -617,6 +620,7 @@ class _Levels:
         wide = self._wide
         key = (wide, level)
         if key not in self._made:
+            t0 = time.perf_counter()
             roi = self._rois[1] if wide else self._rois[0]
             if wide not in self._masks:
                 self._masks[wide] = self._make(roi)
@@ -625,6 +629,7 @@ class _Levels:
             up = blur_level(upper, factor=f, origin_px=origin)
             fo = up if fore is upper else blur_level(fore, factor=f, origin_px=origin)
             self._made[key] = (up, fo)
+            self.elapsed_s += time.perf_counter() - t0
         return self._made[key]
 
 
@@ -682,15 +687,17 @@ def _support(meas: Measurements) -> tuple[float, int]:
     return (float(agree.sum()) / count if count else 0.0), count
 
 
-def _limb_support(meas: Measurements, points_per_edge: int) -> tuple[tuple[float, int], tuple[float, int]]:
-    """Support of the upper arm's contour points and of the forearm's (with the hand tip)."""
+def _limb_support(meas: Measurements, points_per_edge: int) -> list[tuple[float, int]]:
+    """Support (share agreeing, points judged) of the whole contour, of the upper arm's points
+    and of the forearm's (with the hand tip)."""
     judged, agree = _point_agreement(meas)
     split = 2 * points_per_edge
     out = []
-    for part in (slice(0, split), slice(split, None)):
+    for part in (slice(None), slice(0, split), slice(split, None)):
         count = int(judged[part].sum())
-        out.append(((float(agree[part].sum()) / count if count else 1.0), count))
-    return out[0], out[1]
+        default = 0.0 if part == slice(None) else 1.0
+        out.append(((float(agree[part].sum()) / count if count else default), count))
+    return out
 
 
 def _apply_joint_limits(chart: ArmChart, state: Gaussian, max_flexion: float) -> Gaussian:
