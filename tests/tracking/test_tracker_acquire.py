@@ -1,0 +1,56 @@
+"""Finding the arm with no start pose: the global search of ``tracking/acquire.py``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from armtrack.eval.bench import score_track, track_sequence
+from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
+from armtrack.io.setup import StartPose, paper_camera
+from armtrack.synth.sequence import SynthOptions, make_sequence
+from armtrack.tracking.acquire import mirror_poses, sphere_directions
+
+
+def test_a_setup_without_a_start_pose_finds_the_arm_by_itself() -> None:
+    seq = make_sequence(SynthOptions(motion="reach", seconds=2.0, speed=1.0 / 3.0, seed=1))
+    # the same sequence, but the setup says only when the person is in view, not where the arm is
+    seq.setup = seq.setup.with_start(StartPose(seq.setup.background_frames))
+    run = track_sequence(seq)
+    first = seq.setup.background_frames
+    assert run.results[first].status == "tracking"
+    assert run.results[first].reason.startswith("found the arm")
+    ev = score_track(seq, run.results)
+    # measured 2.0 cm RMS and 100 % within 10 cm on this sequence
+    assert ev.tracked_share >= 0.95
+    assert ev.hand_rms_m <= 0.05
+
+
+def test_mirror_poses_project_alike() -> None:
+    camera = paper_camera()
+    shape = ArmShape()
+    up = np.array([0.2, -0.3, -0.93])
+    fore = np.array([0.9, 0.1, 0.3])
+    pose = ArmPose(up / np.linalg.norm(up), fore / np.linalg.norm(fore))
+    poses = mirror_poses(camera, shape, pose)
+    assert 2 <= len(poses) <= 4
+    ref = joint_positions(shape, pose)
+    uv_ref, _ = camera.project(np.stack([ref.elbow, ref.hand]))
+    for p in poses:
+        j = joint_positions(shape, p)
+        uv, _ = camera.project(np.stack([j.elbow, j.hand]))
+        np.testing.assert_allclose(uv, uv_ref, atol=1e-6)  # the same joint images
+        assert abs(np.linalg.norm(j.hand - j.elbow) - shape.hand_reach) < 1e-9
+    # and they are different poses in depth
+    hands = np.array([joint_positions(shape, p).hand for p in poses])
+    assert np.ptp(hands[:, 0]) > 0.05
+
+
+def test_sphere_directions_are_unit_and_even() -> None:
+    d = sphere_directions(600)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
+    assert abs(d.mean(axis=0)).max() < 0.01
+    # nearest-neighbour angles are about the lattice spacing everywhere (no holes at the poles)
+    cos = d @ d.T
+    np.fill_diagonal(cos, -1.0)
+    nearest = np.degrees(np.arccos(cos.max(axis=1)))
+    assert nearest.max() < 2.0 * np.median(nearest)
