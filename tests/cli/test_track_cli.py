@@ -375,3 +375,12 @@ def replace_start(setup: Setup, frame: int) -> StartPose:
     start = setup.start
     assert start is not None
     return StartPose(frame, start.elbow, start.hand)
+
+
+def test_unwritable_out_and_jsonl_give_one_line(
+    scene: Scene, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    for option, target in (("--out", tmp_path), ("--jsonl", tmp_path / "no" / "such" / "x.jsonl")):
+        code, _, err = _run(capsys, str(scene.dir), option, str(target))
+        assert code == 2
+        assert "cannot write" in _one_line(err)

@@ -488,3 +488,27 @@ def test_cli_exit_status_and_no_traceback_in_a_real_process(tmp_path: Path) -> N
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.splitlines()
     assert lines == [f"armtrack: {path}: [camera] fx must be a number, got 'wide'"]
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "words"),
+    [
+        (
+            "elbow = [0.05, -0.10, -0.28]",
+            "elbow = [0.0, 0.0, 0.005]",
+            "[start] elbow must lie away from [arm] shoulder",
+        ),
+        (
+            "hand = [0.28, -0.05, -0.40]",
+            "hand = [0.05, -0.10, -0.27]",
+            "[start] hand must lie away from [start] elbow",
+        ),
+    ],
+)
+def test_degenerate_start_pose_is_a_setup_error(tmp_path: Path, old: str, new: str, words: str) -> None:
+    assert old in FORMATS_EXAMPLE
+    path = tmp_path / "bad.toml"
+    path.write_text(FORMATS_EXAMPLE.replace(old, new), encoding="utf-8")
+    with pytest.raises(SetupError) as info:
+        load_setup(path)
+    assert words in str(info.value) and "\n" not in str(info.value)

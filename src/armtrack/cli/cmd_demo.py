@@ -19,13 +19,11 @@ from armtrack.tracking.options import add_tracker_arguments, tracker_options_fro
 
 def speed_factor(text: str) -> float:
     """A positive speed factor from ``"0.5"`` or ``"1/3"`` (argparse type)."""
+    from armtrack.eval.sweep import parse_factor
+
     try:
-        if "/" in text:
-            num, den = text.split("/", 1)
-            value = float(num) / float(den)
-        else:
-            value = float(text)
-    except (ValueError, ZeroDivisionError):
+        value = parse_factor(text)
+    except ValueError:
         raise argparse.ArgumentTypeError(f"expected a factor like 0.5 or 1/3, got {text!r}") from None
     if not value > 0:
         raise argparse.ArgumentTypeError(f"the speed factor must be positive, got {text!r}")

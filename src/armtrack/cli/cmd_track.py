@@ -12,7 +12,7 @@ from typing import IO
 from armtrack.errors import UserError
 from armtrack.io.setup import Setup, StartPose, load_setup
 from armtrack.io.track_csv import TrackWriter
-from armtrack.io.video import FileSource, Frame
+from armtrack.io.video import FileSource, Frame, sequence_media
 from armtrack.tracking.options import add_tracker_arguments, tracker_options_from_args
 from armtrack.tracking.result import FrameResult
 from armtrack.tracking.run import run_tracker
@@ -60,17 +60,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run)
 
 
-def _sequence_media(source: str) -> str:
-    """A sequence folder's video (or frames folder), as FORMATS.md lays it out; else ``source``."""
-    folder = Path(source)
-    if folder.is_dir():
-        if (folder / "video.mp4").is_file():
-            return str(folder / "video.mp4")
-        if (folder / "frames").is_dir():
-            return str(folder / "frames")
-    return source
-
-
 def _is_camera(source: str) -> bool:
     return source.isdigit() or source.startswith("/dev/")
 
@@ -116,20 +105,20 @@ def run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         options = replace(options, want_outline=True)
-    tracker = Tracker(setup, options)
-    if args.background is not None:
-        _learn_background(tracker, args.background)
-
     out_fh: IO[str] | None = None
     json_fh: IO[str] | None = None
     capture = None
     progress = None
+    file_source: FileSource | None = None
     try:
+        tracker = Tracker(setup, options)
+        if args.background is not None:
+            _learn_background(tracker, args.background)
         if _is_camera(source) or args.realtime:
             from armtrack.live.capture import LatestFrameCapture
 
             capture = LatestFrameCapture(
-                int(source) if source.isdigit() else _sequence_media(source),
+                int(source) if source.isdigit() else str(sequence_media(Path(source))),
                 fps=args.fps or (None if _is_camera(source) else setup.camera.fps),
                 realtime=True,
             )
@@ -139,18 +128,30 @@ def run(args: argparse.Namespace) -> int:
             file_source = FileSource(source, fps=args.fps or setup.camera.fps)
             frames = iter(file_source)
             total = file_source.frame_count or None
-        if args.out is not None:
-            args.out.parent.mkdir(parents=True, exist_ok=True)
-            out_fh = args.out.open("w", encoding="utf-8", newline="")
-            writer = TrackWriter(out_fh)
-        if args.jsonl is not None:
-            json_fh = sys.stdout if args.jsonl == "-" else open(args.jsonl, "w", encoding="utf-8")  # noqa: SIM115
+        try:
+            if args.out is not None:
+                args.out.parent.mkdir(parents=True, exist_ok=True)
+                out_fh = args.out.open("w", encoding="utf-8", newline="")
+                writer = TrackWriter(out_fh)
+            if args.jsonl is not None and args.jsonl != "-":
+                json_fh = open(args.jsonl, "w", encoding="utf-8")  # noqa: SIM115
+        except OSError as exc:
+            raise UserError(f"cannot write {exc.filename}: {exc.strerror}") from None
+        if args.jsonl == "-":
+            json_fh = sys.stdout
         first_row = setup.background_frames
+        last_row = [first_row - 1]
 
         def write(image: object, result: FrameResult) -> None:
             if result.frame >= first_row or tracker.background is not None:
                 if out_fh is not None:
+                    # a live capture drops frames the tracker could not take: FORMATS.md wants a
+                    # row for every frame, so those get rows with nothing known
+                    for missing in range(max(last_row[0] + 1, first_row), result.frame):
+                        t = missing / (setup.camera.fps or 30.0)
+                        writer.write(FrameResult(missing, t, "lost", "frame dropped by the capture"))
                     writer.write(result)
+                    last_row[0] = max(last_row[0], result.frame)
                 if json_fh is not None:
                     json_fh.write(json.dumps(result.to_json_dict()) + "\n")
                     json_fh.flush()
@@ -169,6 +170,8 @@ def run(args: argparse.Namespace) -> int:
             progress.close()
         if capture is not None:
             capture.close()
+        if file_source is not None:
+            file_source.close()
         if out_fh is not None:
             out_fh.close()
         if json_fh is not None and json_fh is not sys.stdout:

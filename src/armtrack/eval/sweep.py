@@ -88,18 +88,30 @@ class SpeedRow:
     fails: bool
 
 
+def parse_factor(text: str) -> float:
+    """A number from ``"0.5"`` or a fraction such as ``"1/3"``.
+
+    Raises
+    ------
+    ValueError
+        If the text is neither (or the fraction divides by zero).
+    """
+    if "/" in text:
+        num, den = text.split("/", 1)
+        if float(den) == 0.0:
+            raise ValueError(f"division by zero in {text!r}")
+        return float(num) / float(den)
+    return float(text)
+
+
 def parse_speeds(text: str) -> tuple[float, ...]:
     """``"0.33,0.5,1"`` (fractions like ``1/3`` allowed) to sorted unique positive factors."""
     out = []
     for part in text.split(","):
         part = part.strip()
         try:
-            if "/" in part:
-                num, den = part.split("/", 1)
-                value = float(num) / float(den)
-            else:
-                value = float(part)
-        except (ValueError, ZeroDivisionError):
+            value = parse_factor(part)
+        except ValueError:
             raise UserError(f"--speeds expects factors like 0.33,0.5,1, got {text!r}") from None
         if not value > 0 or not math.isfinite(value):
             raise UserError(f"--speeds factors must be positive, got {part!r}")

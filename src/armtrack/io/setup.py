@@ -278,6 +278,17 @@ def setup_from_dict(data: Mapping[str, Any], path: Path | str = "<setup>") -> Se
     camera = _camera(path, cam_sec)
     arm = _arm(arm_sec)
     start = _start(start_sec) if start_sec is not None else None
+    if start is not None and start.elbow is not None and start.hand is not None:
+        elbow = np.array(start.elbow)
+        if np.linalg.norm(elbow - arm.shoulder_world) < 0.02:
+            raise SetupError(
+                f"{path}: [start] elbow must lie away from [arm] shoulder, got {list(start.elbow)}"
+            )
+        if np.linalg.norm(np.array(start.hand) - elbow) < 0.02:
+            raise SetupError(
+                f"{path}: [start] hand must lie away from [start] elbow (2 cm or more), "
+                f"got {list(start.hand)}"
+            )
     return Setup(camera, arm, start, Path(path) if isinstance(path, Path) else None)
 
 

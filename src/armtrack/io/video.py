@@ -32,6 +32,17 @@ class Frame:
     image: NDArray[np.uint8]
 
 
+def sequence_media(path: Path) -> Path:
+    """The frames of a sequence folder as FORMATS.md lays it out: ``frames/`` (lossless) if
+    present, else ``video.mp4``; any other path is returned as it is."""
+    if path.is_dir():
+        if (path / "frames").is_dir():
+            return path / "frames"
+        if (path / "video.mp4").is_file():
+            return path / "video.mp4"
+    return path
+
+
 class FileSource:
     """Frames of a video file or an image folder.
 
@@ -48,11 +59,7 @@ class FileSource:
         path = Path(path)
         if not path.exists():
             raise UserError(f"{path}: no such file or folder")
-        if path.is_dir():
-            if (path / "frames").is_dir():
-                path = path / "frames"
-            elif (path / "video.mp4").is_file():
-                path = path / "video.mp4"
+        path = sequence_media(path)
         self.path = path
         self._images: list[Path] | None = None
         self._capture: cv2.VideoCapture | None = None

@@ -25,8 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armtrack.errors import UserError
-
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+from armtrack.io.video import IMAGE_SUFFIXES
 
 #: Frame rate assumed for a folder of images, frames per second.
 DEFAULT_FOLDER_FPS = 30.0

@@ -63,8 +63,9 @@ class FrameResult:
     def to_json_dict(self) -> dict[str, object]:
         """A JSON-ready dict (lists, floats, None) of the per-frame state."""
 
-        def vec(v: FloatArray | None) -> list[float] | None:
-            return None if v is None else [float(x) for x in v]
+        def vec(v: FloatArray | None) -> list[float | None] | None:
+            # JSON has no NaN: an unknown value is null
+            return None if v is None else [float(x) if np.isfinite(x) else None for x in v]
 
         return {
             "frame": self.frame,

@@ -48,6 +48,7 @@ from armtrack.geometry.arm import (
     pose_from_angles,
     pose_from_positions,
     recentre,
+    tangent_basis,
 )
 from armtrack.geometry.camera import Camera
 from armtrack.io.setup import Setup
@@ -709,7 +710,9 @@ def _apply_joint_limits(chart: ArmChart, state: Gaussian, max_flexion: float) ->
     # rotate the forearm direction in the plane of both segments to the limit
     up = pose.upper_dir
     perp = pose.fore_dir - cos_flex * up
-    perp /= np.linalg.norm(perp)
+    norm = float(np.linalg.norm(perp))
+    # folded exactly back: any direction across the upper arm will do
+    perp = perp / norm if norm > 1e-9 else tangent_basis(up)[0]
     fore = math.cos(max_flexion) * up + math.sin(max_flexion) * perp
     from armtrack.geometry.arm import chart_from_direction
 
