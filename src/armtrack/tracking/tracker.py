@@ -107,7 +107,7 @@ class TrackerOptions:
     #: Prior standard deviation of the angles around a found pose, rad.
     search_angle_std: float = 0.1
     #: Re-estimate the global gain every this many frames.
-    gain_every: int = 4
+    gain_every: int = 1
     #: The iterations stop when an update moves no contour point by more than this, pixels.
     converged_px: float = 1.0
     #: The fine level alone is trusted when at least this share of the judged contour agrees.

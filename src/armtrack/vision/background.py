@@ -65,6 +65,7 @@ class BackgroundModel:
     _lo: U8Array
     _hi: U8Array
     _grid: NDArray[np.intp]
+    _grid_luma: NDArray[np.float64]
     _inv_luma: F32Array
     _chroma_offset: F32Array
     _shadow_tol: F32Array
@@ -118,28 +119,42 @@ def build_model(
     lo = np.clip(np.ceil(mean - thresholds * sigma), 0, 255).astype(np.uint8)
     hi = np.clip(np.floor(mean + thresholds * sigma), 0, 255).astype(np.uint8)
     h, w = mean.shape[:2]
-    gy, gx = np.mgrid[4 : h - 4 : 16, 4 : w - 4 : 16]
+    step = int(np.clip(min(h, w) // 20, 4, 24))  # a few hundred pixels at any image size
+    gy, gx = np.mgrid[4 : h - 4 : step, 4 : w - 4 : step]
     grid = np.stack([gy.ravel(), gx.ravel()], axis=1)
+    # the gain is read off bright enough background pixels only
+    grid = grid[mean[grid[:, 0], grid[:, 1], 0] > 20.0]
+    grid_luma = mean[grid[:, 0], grid[:, 1], 0].astype(np.float64)
     mean32 = mean.astype(np.float32)
     sigma32 = sigma.astype(np.float32)
     inv_luma = (1.0 / np.maximum(mean32[..., 0], 1.0)).astype(np.float32)
     chroma_offset = np.ascontiguousarray(mean32[..., 1:] - 128.0)
     shadow_tol = options.shadow_chroma_tol + options.t_chroma * np.maximum(sigma32[..., 1], sigma32[..., 2])
     return BackgroundModel(
-        mean32, sigma32, frames, options, lo, hi, grid, inv_luma, chroma_offset, shadow_tol.astype(np.float32)
+        mean32,
+        sigma32,
+        frames,
+        options,
+        lo,
+        hi,
+        grid,
+        grid_luma,
+        inv_luma,
+        chroma_offset,
+        shadow_tol.astype(np.float32),
     )
+
+
+_LUMA_BGR = np.array([0.114, 0.587, 0.299])
 
 
 def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
     """Global luminance gain of a frame relative to the background (robust median over a grid)."""
-    rows, cols = model._grid[:, 0], model._grid[:, 1]
-    samples = np.ascontiguousarray(frame_bgr[rows, cols].reshape(-1, 1, 3))
-    y_now = cv2.cvtColor(samples, cv2.COLOR_BGR2YCrCb)[:, 0, 0].astype(np.float32)
-    y_bg = model.mean[rows, cols, 0]
-    usable = y_bg > 20.0
-    if usable.sum() < 10:
+    if len(model._grid) < 10:
         return 1.0
-    ratio = y_now[usable] / y_bg[usable]
+    # luminance of the grid's pixels with OpenCV's BGR-to-Y weights (ITU-R BT.601)
+    y_now = frame_bgr[model._grid[:, 0], model._grid[:, 1]] @ _LUMA_BGR
+    ratio = y_now / model._grid_luma
     # the person covers part of the grid: the median of the ratios near 1 is the scene's gain
     near = ratio[np.abs(ratio - np.median(ratio)) < 0.15]
     return float(np.median(near)) if near.size else 1.0
