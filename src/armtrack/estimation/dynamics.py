@@ -37,8 +37,9 @@ class Dynamics:
         Spectral density of the angular acceleration, rad^2/s^3. Natural arm movements reach
         angular accelerations of tens of rad/s^2 within a tenth of a second.
     velocity_damping : float
-        Per-second decay of the velocity toward zero (0 = the paper's pure random walk); a little
-        damping keeps a lost or occluded arm from drifting off.
+        Per-second decay of the velocity toward zero (0 = the paper's pure random walk). It damps
+        the mean only; the process covariance stays the undamped random walk's (a slight
+        over-estimate when damping is on).
     """
 
     accel_density: float = 50.0
@@ -47,6 +48,7 @@ class Dynamics:
     bias_density: float = 0.0
 
     def transition(self, dt: float) -> FloatArray:
+        """(10, 10) state transition over ``dt`` seconds."""
         f = np.eye(N_STATE)
         decay = float(np.exp(-self.velocity_damping * dt))
         f[ANGLES, VELOCITIES] = np.eye(N_ANGLES) * dt
@@ -54,6 +56,7 @@ class Dynamics:
         return f
 
     def process_cov(self, dt: float) -> FloatArray:
+        """(10, 10) process noise covariance over ``dt`` seconds."""
         q = self.accel_density
         block = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
         cov = np.zeros((N_STATE, N_STATE))
