@@ -10,8 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from armtrack.cli.cmd_demo import speed_factor
+from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
 from armtrack.errors import UserError
-from armtrack.tracking.options import add_tracker_arguments, tracker_options_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]

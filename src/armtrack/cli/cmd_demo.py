@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
 from armtrack.errors import UserError
-from armtrack.tracking.options import add_tracker_arguments, tracker_options_from_args
 
 
 def speed_factor(text: str) -> float:

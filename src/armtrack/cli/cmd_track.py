@@ -9,11 +9,11 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
+from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
 from armtrack.errors import UserError
 from armtrack.io.setup import Setup, StartPose, load_setup
 from armtrack.io.track_csv import TrackWriter
 from armtrack.io.video import FileSource, Frame, sequence_media
-from armtrack.tracking.options import add_tracker_arguments, tracker_options_from_args
 from armtrack.tracking.result import FrameResult
 from armtrack.tracking.run import run_tracker
 from armtrack.tracking.tracker import Tracker

@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -18,40 +17,12 @@ import numpy as np
 from armtrack.errors import SetupError
 from armtrack.geometry.arm import ArmShape
 from armtrack.geometry.camera import Camera, check_rotation, world2cam_from_look_at
+from armtrack.geometry.setup import Setup, StartPose
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
-
-
-@dataclass(frozen=True, eq=False)
-class StartPose:
-    """Where the tracker starts: the first frame with the person in view, and that pose."""
-
-    frame: int
-    elbow: tuple[float, float, float] | None = None
-    hand: tuple[float, float, float] | None = None
-
-    @property
-    def has_pose(self) -> bool:
-        return self.elbow is not None and self.hand is not None
-
-
-@dataclass(frozen=True, eq=False)
-class Setup:
-    camera: Camera
-    arm: ArmShape
-    start: StartPose | None = None
-    path: Path | None = None
-
-    @property
-    def background_frames(self) -> int:
-        """Frames before the person appears (the paper's 40 where the setup does not say)."""
-        return self.start.frame if self.start is not None else 40
-
-    def with_start(self, start: StartPose | None) -> Setup:
-        return replace(self, start=start)
 
 
 class _Section:

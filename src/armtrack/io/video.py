@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
 from armtrack.errors import UserError
+from armtrack.tracking.run import Frame
 
 # FFmpeg logs its own complaint about an unreadable file ("moov atom not found") on the
 # terminal before our one-line message; OpenCV reads this when its FFmpeg backend starts. A
@@ -23,13 +22,6 @@ from armtrack.errors import UserError
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
-
-
-@dataclass(frozen=True, eq=False)
-class Frame:
-    index: int
-    time_s: float
-    image: NDArray[np.uint8]
 
 
 def sequence_media(path: Path) -> Path:

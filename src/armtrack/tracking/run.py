@@ -10,9 +10,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armtrack.errors import UserError
-from armtrack.io.video import Frame
 from armtrack.tracking.result import FrameResult
 from armtrack.tracking.tracker import Tracker
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """One frame of a source: its ``index`` in the source, its time in seconds since the
+    source's first frame, and the ``image``, (H, W, 3) uint8 BGR."""
+
+    index: int
+    time_s: float
+    image: NDArray[np.uint8]
+
 
 FrameSink = Callable[[NDArray[np.uint8], FrameResult], None]
 

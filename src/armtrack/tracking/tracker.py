@@ -51,7 +51,7 @@ from armtrack.geometry.arm import (
     tangent_basis,
 )
 from armtrack.geometry.camera import Camera
-from armtrack.io.setup import Setup
+from armtrack.geometry.setup import Setup
 from armtrack.tracking.acquire import AcquireOptions, mirror_poses, propose_poses
 from armtrack.tracking.result import FrameResult
 from armtrack.vision.background import BackgroundLearner, BackgroundModel, BackgroundOptions, classify
