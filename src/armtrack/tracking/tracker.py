@@ -156,7 +156,6 @@ class Tracker:
         self._learner = BackgroundLearner()
         self.background: BackgroundModel | None = None
         self._track: _Track | None = None
-        self._status = "init"
         self._searches = 0
         self._gain: float | None = None
         self._frames_since_gain = 0
@@ -399,7 +398,6 @@ class Tracker:
         chart, post = _recentred(track.chart, post)
         self._track = _Track(chart, post, time_s, track.bad_frames, track.colours)
         status = "lost" if track.bad_frames >= opts.lose_frames else "tracking"
-        self._status = status
         return self._result(frame, time_s, status, reason, chart, post, meas, stage_ms)
 
     def _iterate(
@@ -683,9 +681,12 @@ def _support(meas: Measurements) -> tuple[float, int]:
     """Share of the judged contour points that agree with the model, and how many were judged."""
     if len(meas.contour_index) == 0:
         return 0.0, 0
-    judged, agree = _point_agreement(meas)
+    return _share(*_point_agreement(meas), default=0.0)
+
+
+def _share(judged: NDArray[np.bool_], agree: NDArray[np.bool_], *, default: float) -> tuple[float, int]:
     count = int(judged.sum())
-    return (float(agree.sum()) / count if count else 0.0), count
+    return (float(agree.sum()) / count if count else default), count
 
 
 def _limb_support(meas: Measurements, points_per_edge: int) -> list[tuple[float, int]]:
@@ -693,12 +694,11 @@ def _limb_support(meas: Measurements, points_per_edge: int) -> list[tuple[float,
     and of the forearm's (with the hand tip)."""
     judged, agree = _point_agreement(meas)
     split = 2 * points_per_edge
-    out = []
-    for part in (slice(None), slice(0, split), slice(split, None)):
-        count = int(judged[part].sum())
-        default = 0.0 if part == slice(None) else 1.0
-        out.append(((float(agree[part].sum()) / count if count else default), count))
-    return out
+    return [
+        _share(judged, agree, default=0.0),
+        _share(judged[:split], agree[:split], default=1.0),
+        _share(judged[split:], agree[split:], default=1.0),
+    ]
 
 
 def _apply_joint_limits(chart: ArmChart, state: Gaussian, max_flexion: float) -> Gaussian:
