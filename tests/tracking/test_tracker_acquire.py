@@ -8,7 +8,7 @@ from armtrack.eval.bench import score_track, track_sequence
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
 from armtrack.io.setup import StartPose, paper_camera
 from armtrack.synth.sequence import SynthOptions, make_sequence
-from armtrack.tracking.acquire import mirror_poses, sphere_directions
+from armtrack.tracking.acquire import mirror_poses, sphere_directions, tip_poses
 
 
 def test_a_setup_without_a_start_pose_finds_the_arm_by_itself() -> None:
@@ -54,3 +54,40 @@ def test_sphere_directions_are_unit_and_even() -> None:
     np.fill_diagonal(cos, -1.0)
     nearest = np.degrees(np.arccos(cos.max(axis=1)))
     assert nearest.max() < 2.0 * np.median(nearest)
+
+
+def test_tip_poses_put_the_tip_on_its_ray_at_the_forearms_reach() -> None:
+    camera = paper_camera()
+    shape = ArmShape()
+    up = np.array([0.1, -0.2, -0.97])
+    fore = np.array([0.8, -0.1, 0.4])
+    pose = ArmPose(up / np.linalg.norm(up), fore / np.linalg.norm(fore))
+    joints = joint_positions(shape, pose)
+    tip_uv, _ = camera.project(joints.hand[None, :])
+    poses = tip_poses(camera, shape, pose.upper_dir, tip_uv[0])
+    assert len(poses) == 2  # toward and away from the camera
+    for p in poses:
+        j = joint_positions(shape, p)
+        uv, _ = camera.project(j.hand[None, :])
+        np.testing.assert_allclose(uv[0], tip_uv[0], atol=1e-6)
+        np.testing.assert_allclose(j.elbow, joints.elbow, atol=1e-12)
+        assert abs(np.linalg.norm(j.hand - j.elbow) - shape.hand_reach) < 1e-9
+    # one of them is the pose itself, the other its mirror image in depth
+    gaps = sorted(float(np.linalg.norm(p.fore_dir - pose.fore_dir)) for p in poses)
+    assert gaps[0] < 1e-9 and gaps[1] > 0.3
+
+
+def test_tip_poses_beyond_reach_point_at_the_ray() -> None:
+    camera = paper_camera()
+    shape = ArmShape()
+    up = np.array([0.0, 0.0, -1.0])
+    elbow = shape.shoulder_world + shape.upper_arm_length * up
+    # a pixel far above the shoulder: its ray passes well beyond the forearm's reach
+    far = np.array([0.0, -0.2, 0.6])
+    uv, _ = camera.project(far[None, :])
+    poses = tip_poses(camera, shape, up, uv[0])
+    assert len(poses) == 1
+    ray = camera.rays_world(uv)[0]
+    nearest = camera.position + float(ray @ (elbow - camera.position)) * ray
+    want = (nearest - elbow) / np.linalg.norm(nearest - elbow)
+    np.testing.assert_allclose(poses[0].fore_dir, want, atol=1e-9)

@@ -38,6 +38,12 @@ class BodyLimits:
         Its height (hip level, shoulder level).
     sigma_m : float
         Softness of the constraints: standard deviation of the pseudo-measurement, metres.
+    front_hand_x, front_sigma_m : float
+        A posture prior, softer than the limits: people work with their hands in front of the
+        body, so a hand behind ``front_hand_x`` is pulled forward with a pseudo-measurement of
+        standard deviation ``front_sigma_m``. Where the image cannot tell a forearm tilted
+        toward the camera from its mirror image tilted away, this decides; where the image
+        can, it overrules the prior. ``front_sigma_m = inf`` turns the prior off.
     """
 
     min_hand_x: float = -0.15
@@ -46,11 +52,13 @@ class BodyLimits:
     torso_x: tuple[float, float] = (-0.12, 0.08)
     torso_z: tuple[float, float] = (-0.55, 0.0)
     sigma_m: float = 0.01
+    front_hand_x: float = 0.05
+    front_sigma_m: float = 0.02
 
 
 def constraint_rows(
     shape: ArmShape, chart: ArmChart, angles: FloatArray, limits: BodyLimits
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Pseudo-measurements for the constraints that ``angles`` (4,) violate.
 
     Returns
@@ -59,6 +67,8 @@ def constraint_rows(
         Distance to move each violated quantity to its bound, metres.
     jacobian : (K, 4) array
         Derivative of each quantity with respect to the chart angles.
+    sigma_m : (K,) array
+        Standard deviation of each pseudo-measurement, metres.
     """
     joints, d_joints = joint_positions_with_jacobian(shape, chart, angles)
     side = -shape.side_sign  # +1 for a right arm: the torso lies toward +y
@@ -66,8 +76,11 @@ def constraint_rows(
     elbow = joints.elbow - sh
     hand = joints.hand - sh
     rows: list[tuple[float, FloatArray]] = []
+    soft: list[tuple[float, FloatArray]] = []
     if hand[0] < limits.min_hand_x:
         rows.append((limits.min_hand_x - hand[0], d_joints[2, 0]))
+    if hand[0] < limits.front_hand_x and np.isfinite(limits.front_sigma_m):
+        soft.append((limits.front_hand_x - hand[0], d_joints[2, 0]))
     if elbow[0] < limits.min_elbow_x:
         rows.append((limits.min_elbow_x - elbow[0], d_joints[0, 0]))
     # the hand inside the torso: push it out through the torso's front
@@ -78,6 +91,8 @@ def constraint_rows(
         and limits.torso_z[0] < hand[2] < limits.torso_z[1]
     ):
         rows.append((limits.torso_x[1] - hand[0], d_joints[2, 0]))
+    sigma = [limits.sigma_m] * len(rows) + [limits.front_sigma_m] * len(soft)
+    rows += soft
     if not rows:
-        return np.empty(0), np.empty((0, angles.shape[0]))
-    return np.array([r for r, _ in rows]), np.stack([j for _, j in rows])
+        return np.empty(0), np.empty((0, angles.shape[0])), np.empty(0)
+    return np.array([r for r, _ in rows]), np.stack([j for _, j in rows]), np.array(sigma)

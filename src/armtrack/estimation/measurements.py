@@ -425,6 +425,13 @@ def search_tip(
         return None
     reach = np.where(good, dist[np.maximum(last_fall, 0)], -np.inf)
     best = int(np.argmax(reach))
+    # a ray still inside the blob where it leaves the image or the search, farther out than
+    # the best end, says that the hand goes on: the end found is the blob's side, not its tip
+    last_seen = np.where(seen.all(axis=1), len(dist) - 1, np.maximum(np.argmin(seen, axis=1) - 1, 0))
+    still_in = starts_in & inside[np.arange(rays), last_seen]
+    runs_to = np.where(still_in, dist[last_seen], -np.inf)
+    if float(runs_to.max()) > reach[best]:
+        return None
     k = int(last_fall[best])
     a, b = prof[best, k], prof[best, k + 1]
     frac = (a - 0.5) / max(a - b, 1e-6)

@@ -245,6 +245,32 @@ def _other_root(
     return result
 
 
+def tip_poses(camera: Camera, shape: ArmShape, upper_dir: FloatArray, tip_uv_px: FloatArray) -> list[ArmPose]:
+    """Poses with the upper arm along ``upper_dir`` (3,) whose hand tip images at ``tip_uv_px`` (2,).
+
+    The tip lies where its camera ray meets the sphere of the forearm's reach around the elbow:
+    two points (the forearm tilted toward or away from the camera), one where the ray grazes
+    the sphere, and none where it passes beyond reach; then the forearm points at the ray's
+    nearest point.
+    """
+    c = camera.position
+    elbow = shape.shoulder_world + shape.upper_arm_length * upper_dir
+    ray = camera.rays_world(tip_uv_px[None, :])[0]
+    b = float(ray @ (c - elbow))
+    cc = float((c - elbow) @ (c - elbow)) - shape.hand_reach**2
+    disc = b * b - cc
+    roots = [-b] if disc <= 0 else [-b - math.sqrt(disc), -b + math.sqrt(disc)]
+    out = []
+    for t in roots:
+        if t <= 0:
+            continue
+        fore = c + t * ray - elbow
+        norm = float(np.linalg.norm(fore))
+        if norm > 1e-9:
+            out.append(ArmPose(upper_dir.copy(), fore / norm))
+    return out
+
+
 def mirror_poses(camera: Camera, shape: ArmShape, pose: ArmPose) -> list[ArmPose]:
     """``pose`` and the poses that project alike: each limb tilted the other way in depth.
 

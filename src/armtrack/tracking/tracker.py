@@ -23,7 +23,10 @@ from armtrack.estimation.dynamics import (
     BIAS_UPPER,
     BIASES,
     N_ANGLES,
+    N_BIASES,
     N_STATE,
+    TAPER_FORE,
+    TAPER_UPPER,
     VELOCITIES,
     Dynamics,
 )
@@ -52,7 +55,7 @@ from armtrack.geometry.arm import (
 )
 from armtrack.geometry.camera import Camera
 from armtrack.geometry.setup import Setup
-from armtrack.tracking.acquire import AcquireOptions, mirror_poses, propose_poses
+from armtrack.tracking.acquire import AcquireOptions, mirror_poses, propose_poses, tip_poses
 from armtrack.tracking.result import FrameResult
 from armtrack.vision.background import BackgroundLearner, BackgroundModel, BackgroundOptions, classify
 from armtrack.vision.colour import ColourOptions, LimbColours, learn_limb_colours, limb_mask, skin_colours
@@ -118,6 +121,13 @@ class TrackerOptions:
     lose_frames: int = 6
     max_elbow_flexion: float = math.radians(160.0)
     initial_bias_std_px: float = 1.0
+    #: Prior standard deviations of how the edge bias changes along the upper arm and the
+    #: forearm, pixels: a limb whose taper is not the cone's (clothing, a setup's diameters
+    #: measured loosely). Held at zero by default (1e-6 px; an exact 0 would make the prior
+    #: singular): on the synthetic evaluation it lost more to the
+    #: mirrored depth branch, whose perspective taper it also explains away, than it gained
+    #: (docs/figures.py: 58 % of frames tracked with (1, 1), 65 % without).
+    taper_std_px: tuple[float, float] = (1e-6, 1e-6)
     #: How many independent measurements the samples across one contour point are worth.
     correlation_factor: float = 2.0
     #: Relative weight of the hand-tip samples (the model has no hand shape).
@@ -129,6 +139,9 @@ class TrackerOptions:
     search_sigma_px: float = 4.0
     #: Chi-square gate (2 degrees of freedom) of a searched tip against the prediction.
     tip_gate: float = 9.21
+    #: Where the hand tip found in the image lies beyond the gate, also try the forearms that
+    #: reach it (toward and away from the camera) and keep whichever explains the most.
+    reanchor: bool = True
     #: Fill ``FrameResult.outline_uv_px`` (for displays; costs about a millisecond a frame).
     want_outline: bool = False
     default_fps: float = 30.0
@@ -159,6 +172,8 @@ class Tracker:
         self._searches = 0
         self._gain: float | None = None
         self._frames_since_gain = 0
+        #: The hand tip last found in the image but gated out as too far from the prediction.
+        self._gated_tip: FloatArray | None = None
 
     # ------------------------------------------------------------------ background
     def learn_background(self, frame_bgr: NDArray[np.uint8]) -> None:
@@ -229,7 +244,7 @@ class Tracker:
             max_flexion=opts.max_elbow_flexion,
             fore_both_sides=masks[1] is not masks[0],
         )
-        bias = old.state.mean[BIASES] if old is not None else np.zeros(2)
+        bias = old.state.mean[BIASES] if old is not None else np.zeros(N_BIASES)
         candidates = [
             m
             for _score, pose in proposals[: opts.refine_proposals]
@@ -289,6 +304,7 @@ class Tracker:
             [angle_std**2] * N_ANGLES
             + [opts.initial_velocity_std**2] * N_ANGLES
             + [opts.initial_bias_std_px**2] * 2
+            + [t**2 for t in opts.taper_std_px]
         )
         mean = np.zeros(N_STATE)
         mean[BIASES] = bias
@@ -303,6 +319,7 @@ class Tracker:
             [opts.initial_angle_std**2] * N_ANGLES
             + [opts.initial_velocity_std**2] * N_ANGLES
             + [opts.initial_bias_std_px**2] * 2
+            + [t**2 for t in opts.taper_std_px]
         )
         chart = ArmChart.at(pose)
         return _Track(
@@ -367,7 +384,13 @@ class Tracker:
 
         levels = _Levels(make_masks, opts.levels, fine, wide)
         t2 = time.perf_counter()
+        self._gated_tip = None
         post, meas, geom_last, t_meas = self._iterate(track.chart, prior, geom, levels)
+        chart = track.chart
+        if opts.reanchor and self._gated_tip is not None and post is not None and meas is not None:
+            found = self._reanchor(chart, post, meas, self._gated_tip, levels, time_s, track)
+            if found is not None:
+                chart, post, meas = found
         t3 = time.perf_counter()
         stage_ms = {
             "preprocess": (t2 - t1 + levels.elapsed_s) * 1e3,
@@ -394,11 +417,45 @@ class Tracker:
             reason = f"only {up_support:.0%} of the upper arm agrees with the image"
         else:
             track.bad_frames = 0
-        post = _apply_joint_limits(track.chart, post, opts.max_elbow_flexion)
-        chart, post = _recentred(track.chart, post)
+        post = _apply_joint_limits(chart, post, opts.max_elbow_flexion)
+        chart, post = _recentred(chart, post)
         self._track = _Track(chart, post, time_s, track.bad_frames, track.colours)
         status = "lost" if track.bad_frames >= opts.lose_frames else "tracking"
         return self._result(frame, time_s, status, reason, chart, post, meas, stage_ms)
+
+    def _reanchor(
+        self,
+        chart: ArmChart,
+        post: Gaussian,
+        meas: Measurements,
+        tip_uv_px: FloatArray,
+        levels: _Levels,
+        time_s: float,
+        track: _Track,
+    ) -> tuple[ArmChart, Gaussian, Measurements] | None:
+        """The forearms that reach a hand tip found beyond the gate, if one explains more of the
+        image than the estimate does: the way back from a drift in depth (the tip out of view
+        for a while) or from the mirrored forearm."""
+        opts = self.options
+        pose, _, _ = pose_from_angles(chart, post.mean[:N_ANGLES])
+        support, judged = _support(meas)
+        best = support * judged
+        result = None
+        for cand_pose in tip_poses(self.camera, self.setup.arm, pose.upper_dir, tip_uv_px):
+            if float(cand_pose.upper_dir @ cand_pose.fore_dir) < math.cos(opts.max_elbow_flexion):
+                continue
+            cand = self._fresh_track(
+                cand_pose, time_s, post.mean[BIASES], track.colours, angle_std=opts.search_angle_std
+            )
+            c_post, c_meas, _, _ = self._iterate(cand.chart, cand.state, None, levels)
+            if c_post is None or c_meas is None:
+                continue
+            c_support, c_judged = _support(c_meas)
+            agree = c_support * c_judged
+            if c_support >= opts.accept_support and agree > best + opts.tie_points:
+                best = agree
+                result = (cand.chart, c_post, c_meas)
+        return result
 
     def _iterate(
         self,
@@ -467,7 +524,11 @@ class Tracker:
             geom = contour_geometry(self.camera, self.setup.arm, chart, x_i[:N_ANGLES], opts.measurement)
         upper_points = np.zeros(len(geom.uv_px), dtype=bool)
         upper_points[: 2 * opts.measurement.points_per_edge] = True
-        bias = np.where(upper_points, x_i[BIAS_UPPER], x_i[BIAS_FORE])
+        k = opts.measurement.points_per_edge
+        along = _along(k, len(geom.uv_px))
+        bias = np.where(
+            upper_points, x_i[BIAS_UPPER] + along * x_i[TAPER_UPPER], x_i[BIAS_FORE] + along * x_i[TAPER_FORE]
+        )
         level_u, level_f = levels.get(level)
         meas = measure(geom, level_u, opts.measurement, bias_px=bias)
         meas_f = meas
@@ -481,6 +542,8 @@ class Tracker:
         upper_sample = upper_points[meas.contour_index]
         h[:, BIAS_UPPER] = np.where(upper_sample, -meas.d_expected_d_bias, 0.0)
         h[:, BIAS_FORE] = np.where(upper_sample, 0.0, -meas.d_expected_d_bias)
+        h[:, TAPER_UPPER] = h[:, BIAS_UPPER] * along[meas.contour_index]
+        h[:, TAPER_FORE] = h[:, BIAS_FORE] * along[meas.contour_index]
         # the samples across one contour point share its errors (the blur correlates them, and
         # the limb's true shape departs from a cone along whole stretches): each point counts as
         # about one measurement, the hand tip (whose shape the model ignores) as less
@@ -500,6 +563,7 @@ class Tracker:
                 )
                 innov = found - geom.uv_px[-1]
                 if float(innov @ np.linalg.solve(s_cov, innov)) > opts.tip_gate:
+                    self._gated_tip = found
                     found = None
             if found is not None:
                 h_s = np.zeros((2, N_STATE))
@@ -508,13 +572,13 @@ class Tracker:
                 residual = np.concatenate([residual, found - geom.uv_px[-1]])
                 weights = np.concatenate([weights, np.full(2, 1.0 / opts.search_sigma_px**2)])
         if opts.body is not None:
-            c_res, c_jac = constraint_rows(self.setup.arm, chart, x_i[:N_ANGLES], opts.body)
+            c_res, c_jac, c_sigma = constraint_rows(self.setup.arm, chart, x_i[:N_ANGLES], opts.body)
             if len(c_res):
                 h_c = np.zeros((len(c_res), N_STATE))
                 h_c[:, :N_ANGLES] = c_jac
                 h = np.vstack([h, h_c])
                 residual = np.concatenate([residual, c_res])
-                weights = np.concatenate([weights, np.full(len(c_res), 1.0 / opts.body.sigma_m**2)])
+                weights = np.concatenate([weights, 1.0 / c_sigma**2])
         upd = information_update(prior, residual, h, weights, linearised_at=x_i)
         if not upd.ok or not np.all(np.isfinite(upd.state.mean)):
             return None, meas, geom, dt
@@ -658,6 +722,16 @@ def _roi(
     x1 = x0 + (x1 - x0) // coarsest * coarsest
     y1 = y0 + (y1 - y0) // coarsest * coarsest
     return x0, y0, x1, y1
+
+
+def _along(points_per_edge: int, n_points: int) -> FloatArray:
+    """Axial place of each contour point within its limb's measured span, -1 (near end) to 1;
+    the hand tip at 1."""
+    k = points_per_edge
+    edge = np.linspace(-1.0, 1.0, k) if k > 1 else np.zeros(1)
+    out = np.ones(n_points)
+    out[: 4 * k] = np.tile(edge, 4)
+    return out
 
 
 def _point_agreement(meas: Measurements) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:

@@ -1,0 +1,62 @@
+"""The hand-tip search of ``estimation/measurements.py`` on masks drawn by hand."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from armtrack.estimation.measurements import ContourGeometry, search_tip
+from armtrack.geometry.arm import JointPositions
+from armtrack.vision.sampling import blur_level
+
+H, W = 200, 160
+WRIST = np.array([80.0, 100.0])
+PREDICTED_TIP = np.array([80.0, 150.0])  # straight down the image from the wrist
+
+
+def _geometry() -> ContourGeometry:
+    """Only the hand tip's entries matter to the search: its point, the forearm's image axis
+    (its normal) and the wrist."""
+    n = 25
+    uv = np.zeros((n, 2))
+    uv[-1] = PREDICTED_TIP
+    normal = np.tile([1.0, 0.0], (n, 1))
+    normal[-1] = (PREDICTED_TIP - WRIST) / np.linalg.norm(PREDICTED_TIP - WRIST)
+    z = np.zeros(3)
+    return ContourGeometry(
+        uv_px=uv,
+        normal_px=normal,
+        width_px=np.full(n, 20.0),
+        d_uv_d_angles=np.zeros((n, 2, 4)),
+        valid=np.ones(n, dtype=bool),
+        joints=JointPositions(z, z, z, z),
+        d_joints_d_angles=np.zeros((3, 3, 4)),
+        wrist_uv_px=WRIST.copy(),
+    )
+
+
+def _mask(hand_end_row: int, *, thumb: bool) -> np.ndarray:
+    """A forearm and hand 16 px wide from above the wrist down to ``hand_end_row`` (beyond the
+    bottom: out of view), and perhaps a thumb sticking out to the side and ending in view."""
+    m = np.zeros((H, W), np.uint8)
+    cv2.rectangle(m, (72, 40), (87, min(hand_end_row, H - 1)), 1, thickness=-1)
+    if thumb:
+        cv2.line(m, (84, 110), (106, 135), 1, thickness=6)
+    return m
+
+
+def test_the_tip_is_the_end_of_the_blob() -> None:
+    found = search_tip(_geometry(), blur_level(_mask(160, thumb=False)))
+    assert found is not None
+    # the blurred mask falls through 0.5 at the rectangle's last row plus half a pixel
+    np.testing.assert_allclose(found, [80.0, 160.5], atol=1.5)
+
+
+def test_a_hand_running_out_of_the_image_has_no_tip_in_view() -> None:
+    # the hand leaves the image at the bottom; the thumb's end, in view to the side, is the
+    # blob's farthest fall on some ray but it is not the tip
+    geom = _geometry()
+    assert search_tip(geom, blur_level(_mask(H + 20, thumb=True))) is None
+    # with the hand ending in view, the same thumb does not hide the tip
+    found = search_tip(geom, blur_level(_mask(170, thumb=True)))
+    assert found is not None and abs(found[1] - 170.5) < 2.0
