@@ -226,26 +226,6 @@ def limb_polygons(camera: Camera, shape: ArmShape, joints: JointPositions) -> li
     return out
 
 
-def merge_by_point(first: Measurements, second: Measurements, use_first: BoolArray) -> Measurements:
-    """Samples of ``first`` for the contour points where ``use_first`` (N,) holds, else ``second``'s."""
-    pick = use_first[first.contour_index]
-
-    def sel(a: NDArray[np.generic], b: NDArray[np.generic]) -> NDArray[np.generic]:
-        return np.where(pick.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
-
-    return Measurements(
-        uv_px=sel(first.uv_px, second.uv_px),  # type: ignore[arg-type]
-        residual=sel(first.residual, second.residual),  # type: ignore[arg-type]
-        jacobian=sel(first.jacobian, second.jacobian),  # type: ignore[arg-type]
-        d_expected_d_bias=sel(first.d_expected_d_bias, second.d_expected_d_bias),  # type: ignore[arg-type]
-        expected=sel(first.expected, second.expected),  # type: ignore[arg-type]
-        measured=sel(first.measured, second.measured),  # type: ignore[arg-type]
-        informative=sel(first.informative, second.informative),  # type: ignore[arg-type]
-        valid=sel(first.valid, second.valid),  # type: ignore[arg-type]
-        contour_index=first.contour_index,
-    )
-
-
 def expected_profile(
     offsets_px: FloatArray, width_px: FloatArray, sigma_px: float, bias_px: float | FloatArray = 0.0
 ) -> tuple[FloatArray, FloatArray]:
@@ -314,16 +294,29 @@ def measure(
     options: MeasurementOptions,
     *,
     bias_px: float | FloatArray = 0.0,
+    other: tuple[BlurLevel, BoolArray] | None = None,
 ) -> Measurements:
     """Sample ``level`` across the contour ``geometry`` whose edges the mask widens by ``bias_px``
-    (one number, or one per contour point)."""
+    (one number, or one per contour point).
+
+    ``other = (level_b, points)`` samples the contour points where ``points`` (N,) holds in
+    ``level_b`` instead (another limb's mask at the same pyramid level)."""
     offsets = np.asarray(options.offsets, dtype=float) * level.sigma_px  # (S,)
     n = len(geometry.uv_px)
     s_count = len(offsets)
     pts = geometry.uv_px[:, None, :] + offsets[None, :, None] * geometry.normal_px[:, None, :]
     pts = pts.reshape(-1, 2)
-    value, grad, inside = sample(level, pts)
     idx = np.repeat(np.arange(n), s_count)
+    if other is None:
+        value, grad, inside = sample(level, pts)
+    else:
+        level_b, points_b = other
+        in_b = points_b[idx]
+        value = np.empty(len(pts))
+        grad = np.empty((len(pts), 2))
+        inside = np.empty(len(pts), dtype=bool)
+        for where, lev in ((~in_b, level), (in_b, level_b)):
+            value[where], grad[where], inside[where] = sample(lev, pts[where])
     bias = np.broadcast_to(np.asarray(bias_px, dtype=float), (n,))[idx]
     expected, d_bias = expected_profile(np.tile(offsets, n), geometry.width_px[idx], level.sigma_px, bias)
     jac = np.einsum("mi,mip->mp", grad, geometry.d_uv_d_angles[idx])

@@ -135,18 +135,18 @@ def silhouette_jacobian(sil: ConeSilhouette, d_start: FloatArray, d_end: FloatAr
     r1 = (a_db + b_da) * lam + 2.0 * b_db * mu
     d_lam = -(bb * r0 - ab * r1) / det
     d_mu = -(aa * r1 - ab * r0) / det
-    dp = np.outer(a, d_lam) + lam * da + np.outer(b, d_mu) + mu * db
+    dp = a[:, None] * d_lam[None, :] + lam * da + b[:, None] * d_mu[None, :] + mu * db
     d_gamma = -(p @ dp) / gamma  # (P,)
     dm = _cross(da, b[:, None]) + _cross(a[:, None], db)  # (3, P)
-    dm_hat = (dm - np.outer(m_hat, m_hat @ dm)) / m_norm
+    dm_hat = (dm - m_hat[:, None] * (m_hat @ dm)[None, :]) / m_norm
     d_axis = db - da
-    du = (d_axis - np.outer(u, u @ d_axis)) / length
-    swing = np.outer(m_hat, d_gamma) + gamma * dm_hat
+    du = (d_axis - u[:, None] * (u @ d_axis)[None, :]) / length
+    swing = m_hat[:, None] * d_gamma[None, :] + gamma * dm_hat
     out = np.empty((2, 3, da.shape[1]))
     for side, sign in enumerate((1.0, -1.0)):
         dw = (dp + sign * swing) / c + k * du
         w = sil.w[side]
-        out[side] = dw - np.outer(w, w @ dw)  # w is a unit vector: keep its derivative tangent
+        out[side] = dw - w[:, None] * (w @ dw)[None, :]  # w is a unit vector: keep its derivative tangent
     return out
 
 

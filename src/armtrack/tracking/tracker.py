@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -38,7 +39,6 @@ from armtrack.estimation.measurements import (
     contour_geometry,
     limb_polygons,
     measure,
-    merge_by_point,
     outline_polylines,
     search_tip,
 )
@@ -59,7 +59,7 @@ from armtrack.tracking.acquire import AcquireOptions, mirror_poses, propose_pose
 from armtrack.tracking.result import FrameResult
 from armtrack.vision.background import BackgroundLearner, BackgroundModel, BackgroundOptions, classify
 from armtrack.vision.colour import ColourOptions, LimbColours, learn_limb_colours, limb_mask, skin_colours
-from armtrack.vision.sampling import BlurLevel, blur_level
+from armtrack.vision.sampling import BlurLevel, blur_level, effective_sigma, sample
 
 FloatArray = NDArray[np.float64]
 
@@ -142,6 +142,13 @@ class TrackerOptions:
     #: Where the hand tip found in the image lies beyond the gate, also try the forearms that
     #: reach it (toward and away from the camera) and keep whichever explains the most.
     reanchor: bool = True
+    #: Learn where the rest of the body is (the foreground, less the arm, when the arm's pose is
+    #: known: at the start pose or when found) and take no evidence from samples on it that a
+    #: limb's colour model accepts too: a sleeve over a shirt of the same colour, a hand before
+    #: the face. Without it, the body's own outline (the torso's side) passes for a limb's edge.
+    body_mask: bool = True
+    #: Width of the band around the arm left out of the body, pixels.
+    body_margin_px: int = 7
     #: Fill ``FrameResult.outline_uv_px`` (for displays; costs about a millisecond a frame).
     want_outline: bool = False
     default_fps: float = 30.0
@@ -174,6 +181,10 @@ class Tracker:
         self._frames_since_gain = 0
         #: The hand tip last found in the image but gated out as too far from the prediction.
         self._gated_tip: FloatArray | None = None
+        #: The rest of the body (foreground less the arm) where the arm's pose was last known,
+        #: and, per pyramid factor, the part of it each limb's colour model accepts.
+        self._body_pixels: NDArray[np.uint8] | None = None
+        self._body: dict[int, _BodyLevel] | None = None
 
     # ------------------------------------------------------------------ background
     def learn_background(self, frame_bgr: NDArray[np.uint8]) -> None:
@@ -332,20 +343,31 @@ class Tracker:
         """Colour models of both limbs from a frame where the arm is at ``pose``."""
         if self.options.colour is None or self.background is None:
             return None
-        import cv2
-
         from armtrack.geometry.arm import joint_positions
 
         joints = joint_positions(self.setup.arm, pose)
-        fg = classify(self.background, frame_bgr).mask
+        fg_full = classify(self.background, frame_bgr)
+        fg = fg_full.mask
         masks = []
+        arm: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
         for poly in limb_polygons(self.camera, self.setup.arm, joints):
             m: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
             if poly is not None and np.isfinite(poly).all():
                 cv2.fillPoly(m, [np.round(poly * 4).astype(np.int32)], 1, shift=2)
+                arm |= m
                 m = np.asarray(cv2.erode(m, np.ones((5, 5), np.uint8)), dtype=np.uint8)
             masks.append(m)
         upper, fore = learn_limb_colours(frame_bgr, fg, masks, self.options.colour)
+        if self.options.body_mask:
+            k = 2 * self.options.body_margin_px + 1
+            near_arm = cv2.dilate(arm, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+            body = fg & (1 - np.asarray(near_arm, dtype=np.uint8))
+            # specks of noise are no body
+            body = np.asarray(cv2.morphologyEx(body, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)), np.uint8)
+            # the body stays where it is (the shoulder is fixed), and so do its colours
+            ambiguous = (limb_mask(fg_full.ycc, body, upper), limb_mask(fg_full.ycc, body, fore))
+            self._body_pixels = body
+            self._body = {f: _BodyLevel(ambiguous, f) for f in self.options.levels}
         return upper, fore
 
     def _step(self, frame_bgr: NDArray[np.uint8], time_s: float, frame: int, *, first: bool) -> FrameResult:
@@ -530,11 +552,11 @@ class Tracker:
             upper_points, x_i[BIAS_UPPER] + along * x_i[TAPER_UPPER], x_i[BIAS_FORE] + along * x_i[TAPER_FORE]
         )
         level_u, level_f = levels.get(level)
-        meas = measure(geom, level_u, opts.measurement, bias_px=bias)
-        meas_f = meas
-        if level_f is not level_u:
-            meas_f = measure(geom, level_f, opts.measurement, bias_px=bias)
-            meas = merge_by_point(meas, meas_f, upper_points)
+        other = None if level_f is level_u else (level_f, ~upper_points)
+        meas = measure(geom, level_u, opts.measurement, bias_px=bias, other=other)
+        amb = self._body.get(levels.factor(level)) if self._body is not None else None
+        if amb is not None:
+            meas = _leave_out_ambiguous(meas, amb, upper_points)
         dt = time.perf_counter() - ts
         sigma_v = opts.measurement.value_sigma
         h = np.zeros((len(meas.residual), N_STATE))
@@ -695,13 +717,60 @@ class _Levels:
             self.elapsed_s += time.perf_counter() - t0
         return self._made[key]
 
+    def factor(self, level: int) -> int:
+        return self._factors[level]
+
+
+class _BodyLevel:
+    """Per limb, the pixels of the rest of the body that its colour model accepts, blurred at
+    one pyramid factor over the whole frame, with their bounding box (None: there are none)."""
+
+    def __init__(self, masks: tuple[NDArray[np.uint8], NDArray[np.uint8]], factor: int):
+        self.limbs: list[tuple[BlurLevel, tuple[float, float, float, float]] | None] = []
+        margin = 3.0 * effective_sigma(factor) + factor
+        for m in masks:
+            if not m.any():
+                self.limbs.append(None)
+                continue
+            x, y, w, h = cv2.boundingRect(m)
+            box = (x - margin, y - margin, x + w + margin, y + h + margin)
+            self.limbs.append((blur_level(m, factor=factor), box))
+
+
+def _leave_out_ambiguous(
+    meas: Measurements, body: _BodyLevel, upper_points: NDArray[np.bool_]
+) -> Measurements:
+    """The samples that lie on (or, blurred, near) the rest of the body where it could pass for
+    their limb become not valid: they say nothing of where the limb is."""
+    bad = np.zeros(len(meas.residual), dtype=bool)
+    upper_sample = upper_points[meas.contour_index]
+    u, v = meas.uv_px[:, 0], meas.uv_px[:, 1]
+    for limb, mine in zip(body.limbs, (upper_sample, ~upper_sample), strict=True):
+        if limb is None:
+            continue
+        level, (x0, y0, x1, y1) = limb
+        near = mine & (u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)
+        if near.any():
+            value, _, _ = sample(level, meas.uv_px[near])
+            bad[near] = value > 0.25
+    if not bad.any():
+        return meas
+    keep = ~bad
+    return replace(
+        meas,
+        residual=np.where(keep, meas.residual, 0.0),
+        jacobian=np.where(keep[:, None], meas.jacobian, 0.0),
+        d_expected_d_bias=np.where(keep, meas.d_expected_d_bias, 0.0),
+        informative=meas.informative & keep,
+        valid=meas.valid & keep,
+    )
+
 
 def _roi(
     geom: ContourGeometry, camera: Camera, coarsest: int, opts: TrackerOptions
 ) -> tuple[int, int, int, int] | None:
     """Pixel rectangle (x0, y0, x1, y1) holding every sample of every level, sides multiples of
     the coarsest factor; None when the predicted arm is not in the image."""
-    from armtrack.vision.sampling import effective_sigma
 
     pts = geom.uv_px[geom.valid]
     if len(pts) == 0:
