@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from armtrack.estimation.measurements import ContourGeometry, search_tip
+from armtrack.estimation.measurements import ContourGeometry, search_tip, tip_beyond_view
 from armtrack.geometry.arm import JointPositions
 from armtrack.vision.sampling import blur_level
 
@@ -60,3 +60,14 @@ def test_a_hand_running_out_of_the_image_has_no_tip_in_view() -> None:
     # with the hand ending in view, the same thumb does not hide the tip
     found = search_tip(geom, blur_level(_mask(170, thumb=True)))
     assert found is not None and abs(found[1] - 170.5) < 2.0
+
+
+def test_a_hand_running_out_of_the_image_puts_the_tip_beyond_the_border() -> None:
+    geom = _geometry()
+    # the predicted tip at row 150, the image's last row 199: the blob runs on to the border
+    beyond = tip_beyond_view(geom, blur_level(_mask(H + 20, thumb=False)), W, H)
+    assert beyond is not None and abs(beyond - (H - 1 - PREDICTED_TIP[1])) < 1e-9
+    # a hand that ends in view says nothing of the kind
+    assert tip_beyond_view(geom, blur_level(_mask(170, thumb=False)), W, H) is None
+    # nor does a border farther than the search looks
+    assert tip_beyond_view(geom, blur_level(_mask(H + 20, thumb=False)), W, H, within_px=30.0) is None

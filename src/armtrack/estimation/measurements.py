@@ -433,3 +433,37 @@ def search_tip(
         return None  # no end within reach
     result: FloatArray = wrist + d * dirs[best]
     return result
+
+
+def tip_beyond_view(
+    geometry: ContourGeometry, level: BlurLevel, width: int, height: int, *, within_px: float = 60.0
+) -> float | None:
+    """How far the hand tip must at least move along the forearm's image axis to leave the view,
+    pixels, when the forearm's blob runs on from the predicted tip to the image border (so the
+    hand ends beyond it); None when it does not, or when the border is more than ``within_px``
+    away.
+    """
+    if not geometry.valid[-1]:
+        return None
+    tip = geometry.uv_px[-1]
+    axis = geometry.normal_px[-1]
+    # distance along the axis to the border of the image (pixel centres 0 .. size - 1)
+    reach = []
+    for k, size in ((0, width), (1, height)):
+        if axis[k] > 1e-9:
+            reach.append((size - 1 - tip[k]) / axis[k])
+        elif axis[k] < -1e-9:
+            reach.append(-tip[k] / axis[k])
+    if not reach:
+        return None
+    to_border = float(min(reach))
+    if not 0.0 < to_border <= within_px:
+        return None
+    step = max(1.0, level.sigma_px / 2.0)
+    pts = tip[None, :] + np.arange(0.0, to_border - level.sigma_px, step)[:, None] * axis[None, :]
+    if len(pts) == 0:
+        return None
+    value, _, ok = sample(level, pts)
+    if not (ok.all() and (value >= 0.5).all()):
+        return None
+    return to_border

@@ -41,6 +41,7 @@ from armtrack.estimation.measurements import (
     measure,
     outline_polylines,
     search_tip,
+    tip_beyond_view,
 )
 from armtrack.geometry.arm import (
     ArmChart,
@@ -587,6 +588,15 @@ class Tracker:
                 if float(innov @ np.linalg.solve(s_cov, innov)) > opts.tip_gate:
                     self._gated_tip = found
                     found = None
+            if found is None:
+                beyond = tip_beyond_view(geom, level_f, self.camera.width, self.camera.height)
+                if beyond is not None:
+                    # the hand runs out of the image: its tip lies at least as far as the border
+                    h_b = np.zeros((1, N_STATE))
+                    h_b[0, :N_ANGLES] = geom.normal_px[-1] @ geom.d_uv_d_angles[-1]
+                    h = np.vstack([h, h_b])
+                    residual = np.concatenate([residual, [beyond]])
+                    weights = np.concatenate([weights, [1.0 / opts.search_sigma_px**2]])
             if found is not None:
                 h_s = np.zeros((2, N_STATE))
                 h_s[:, :N_ANGLES] = geom.d_uv_d_angles[-1]
