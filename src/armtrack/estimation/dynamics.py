@@ -1,12 +1,9 @@
 """Arm dynamics: the paper's random walk in joint velocities (white-noise acceleration).
 
-The state is ``[angles (4), angular velocities (4), edge biases (2), edge tapers (2)]``. An edge
-bias is how many pixels the foreground mask's edges of a limb (upper arm; forearm with hand) lie
-outside the model's: thresholding a blurred edge, a sleeve thicker than measured, a limb that is
-no exact cone. Its taper is how that changes along the limb (half the difference between the far
-and the near end of the measured span): without it, a forearm that tapers more than the model's
-cone would be explained by tilting it away from the camera, where perspective makes it taper.
-Both drift slowly. Over an interval ``dt`` the angles move
+The state is ``[angles (4), angular velocities (4), edge biases (2)]``. An edge bias is how many
+pixels the foreground mask's edges of a limb (upper arm; forearm with hand) lie outside the
+model's: thresholding a blurred edge, a sleeve thicker than measured, a limb that is no exact
+cone. It drifts slowly. Over an interval ``dt`` the angles move
 by ``velocity * dt`` and the velocities take a random step; the process covariance is the
 exact discretisation of a continuous white acceleration of spectral density ``q``
 (rad^2 / s^3), so it is right for any frame interval, including dropped frames.
@@ -26,13 +23,8 @@ ANGLES = slice(0, N_ANGLES)
 VELOCITIES = slice(N_ANGLES, 2 * N_ANGLES)
 BIAS_UPPER = 2 * N_ANGLES
 BIAS_FORE = 2 * N_ANGLES + 1
-#: How the bias changes along each limb: pixels at the limb's far end of its measured span
-#: minus pixels at its near end, halved.
-TAPER_UPPER = 2 * N_ANGLES + 2
-TAPER_FORE = 2 * N_ANGLES + 3
-BIASES = slice(BIAS_UPPER, TAPER_FORE + 1)
-N_BIASES = 4
-N_STATE = 2 * N_ANGLES + N_BIASES
+BIASES = slice(BIAS_UPPER, BIAS_FORE + 1)
+N_STATE = 2 * N_ANGLES + 2
 
 
 @dataclass(frozen=True)
@@ -56,7 +48,7 @@ class Dynamics:
     bias_density: float = 0.0
 
     def transition(self, dt: float) -> FloatArray:
-        """(12, 12) state transition over ``dt`` seconds."""
+        """(10, 10) state transition over ``dt`` seconds."""
         f = np.eye(N_STATE)
         decay = float(np.exp(-self.velocity_damping * dt))
         f[ANGLES, VELOCITIES] = np.eye(N_ANGLES) * dt
@@ -64,10 +56,10 @@ class Dynamics:
         return f
 
     def process_cov(self, dt: float) -> FloatArray:
-        """(12, 12) process noise covariance over ``dt`` seconds."""
+        """(10, 10) process noise covariance over ``dt`` seconds."""
         q = self.accel_density
         block = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
         cov = np.zeros((N_STATE, N_STATE))
         cov[: 2 * N_ANGLES, : 2 * N_ANGLES] = np.kron(block, np.eye(N_ANGLES))
-        cov[BIASES, BIASES] = np.eye(N_BIASES) * self.bias_density * dt
+        cov[BIASES, BIASES] = np.eye(2) * self.bias_density * dt
         return cov

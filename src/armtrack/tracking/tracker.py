@@ -24,10 +24,7 @@ from armtrack.estimation.dynamics import (
     BIAS_UPPER,
     BIASES,
     N_ANGLES,
-    N_BIASES,
     N_STATE,
-    TAPER_FORE,
-    TAPER_UPPER,
     VELOCITIES,
     Dynamics,
 )
@@ -122,13 +119,6 @@ class TrackerOptions:
     lose_frames: int = 6
     max_elbow_flexion: float = math.radians(160.0)
     initial_bias_std_px: float = 1.0
-    #: Prior standard deviations of how the edge bias changes along the upper arm and the
-    #: forearm, pixels: a limb whose taper is not the cone's (clothing, a setup's diameters
-    #: measured loosely). Held at zero by default (1e-6 px; an exact 0 would make the prior
-    #: singular): on the synthetic evaluation it lost more to the
-    #: mirrored depth branch, whose perspective taper it also explains away, than it gained
-    #: (docs/figures.py: 58 % of frames tracked with (1, 1), 65 % without).
-    taper_std_px: tuple[float, float] = (1e-6, 1e-6)
     #: How many independent measurements the samples across one contour point are worth.
     correlation_factor: float = 2.0
     #: Relative weight of the hand-tip samples (the model has no hand shape).
@@ -256,7 +246,7 @@ class Tracker:
             max_flexion=opts.max_elbow_flexion,
             fore_both_sides=masks[1] is not masks[0],
         )
-        bias = old.state.mean[BIASES] if old is not None else np.zeros(N_BIASES)
+        bias = old.state.mean[BIASES] if old is not None else np.zeros(2)
         candidates = [
             m
             for _score, pose in proposals[: opts.refine_proposals]
@@ -316,7 +306,6 @@ class Tracker:
             [angle_std**2] * N_ANGLES
             + [opts.initial_velocity_std**2] * N_ANGLES
             + [opts.initial_bias_std_px**2] * 2
-            + [t**2 for t in opts.taper_std_px]
         )
         mean = np.zeros(N_STATE)
         mean[BIASES] = bias
@@ -331,7 +320,6 @@ class Tracker:
             [opts.initial_angle_std**2] * N_ANGLES
             + [opts.initial_velocity_std**2] * N_ANGLES
             + [opts.initial_bias_std_px**2] * 2
-            + [t**2 for t in opts.taper_std_px]
         )
         chart = ArmChart.at(pose)
         return _Track(
@@ -547,11 +535,7 @@ class Tracker:
             geom = contour_geometry(self.camera, self.setup.arm, chart, x_i[:N_ANGLES], opts.measurement)
         upper_points = np.zeros(len(geom.uv_px), dtype=bool)
         upper_points[: 2 * opts.measurement.points_per_edge] = True
-        k = opts.measurement.points_per_edge
-        along = _along(k, len(geom.uv_px))
-        bias = np.where(
-            upper_points, x_i[BIAS_UPPER] + along * x_i[TAPER_UPPER], x_i[BIAS_FORE] + along * x_i[TAPER_FORE]
-        )
+        bias = np.where(upper_points, x_i[BIAS_UPPER], x_i[BIAS_FORE])
         level_u, level_f = levels.get(level)
         other = None if level_f is level_u else (level_f, ~upper_points)
         meas = measure(geom, level_u, opts.measurement, bias_px=bias, other=other)
@@ -565,8 +549,6 @@ class Tracker:
         upper_sample = upper_points[meas.contour_index]
         h[:, BIAS_UPPER] = np.where(upper_sample, -meas.d_expected_d_bias, 0.0)
         h[:, BIAS_FORE] = np.where(upper_sample, 0.0, -meas.d_expected_d_bias)
-        h[:, TAPER_UPPER] = h[:, BIAS_UPPER] * along[meas.contour_index]
-        h[:, TAPER_FORE] = h[:, BIAS_FORE] * along[meas.contour_index]
         # the samples across one contour point share its errors (the blur correlates them, and
         # the limb's true shape departs from a cone along whole stretches): each point counts as
         # about one measurement, the hand tip (whose shape the model ignores) as less
@@ -801,16 +783,6 @@ def _roi(
     x1 = x0 + (x1 - x0) // coarsest * coarsest
     y1 = y0 + (y1 - y0) // coarsest * coarsest
     return x0, y0, x1, y1
-
-
-def _along(points_per_edge: int, n_points: int) -> FloatArray:
-    """Axial place of each contour point within its limb's measured span, -1 (near end) to 1;
-    the hand tip at 1."""
-    k = points_per_edge
-    edge = np.linspace(-1.0, 1.0, k) if k > 1 else np.zeros(1)
-    out = np.ones(n_points)
-    out[: 4 * k] = np.tile(edge, 4)
-    return out
 
 
 def _point_agreement(meas: Measurements) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
