@@ -74,6 +74,7 @@ def test_the_body_is_learned_without_the_arm_and_its_samples_are_left_out() -> N
     # once the upper arm is over the torso, its samples there are left out: without the body
     # mask 128 samples lie on the body over the 20 frames, with it 7 (forearm samples, whose
     # skin the torso cannot pass for, still count)
+    assert all(r.status == "tracking" and len(r.samples_uv_px) > 40 for r in results[50:])
     with_mask = sum(on_body(r.samples_uv_px) for r in results[50:])
     plain = Tracker(setup, TrackerOptions(body_mask=False))
     without = sum(on_body(plain.process(f, i / 30.0, i).samples_uv_px) for i, f in enumerate(frames))

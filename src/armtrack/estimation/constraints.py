@@ -55,11 +55,17 @@ class BodyLimits:
     front_hand_x: float = 0.05
     front_sigma_m: float = 0.02
 
+    def __post_init__(self) -> None:
+        for name in ("sigma_m", "front_sigma_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"BodyLimits.{name} must be positive, got {getattr(self, name)}")
+
 
 def constraint_rows(
     shape: ArmShape, chart: ArmChart, angles: FloatArray, limits: BodyLimits
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Pseudo-measurements for the constraints that ``angles`` (4,) violate.
+    """Pseudo-measurements for the constraints that ``angles`` (4,) violate, and for the posture
+    prior where the hand is behind its plane.
 
     Returns
     -------

@@ -300,7 +300,8 @@ def measure(
     (one number, or one per contour point).
 
     ``other = (level_b, points)`` samples the contour points where ``points`` (N,) holds in
-    ``level_b`` instead (another limb's mask at the same pyramid level)."""
+    ``level_b`` instead: another limb's mask at the same pyramid level (the same factor and blur,
+    which the expected profiles assume)."""
     offsets = np.asarray(options.offsets, dtype=float) * level.sigma_px  # (S,)
     n = len(geometry.uv_px)
     s_count = len(offsets)
@@ -421,6 +422,9 @@ def search_tip(
     # a ray still inside the blob where it leaves the image or the search, farther out than
     # the best end, says that the hand goes on: the end found is the blob's side, not its tip
     last_seen = np.where(seen.all(axis=1), len(dist) - 1, np.maximum(np.argmin(seen, axis=1) - 1, 0))
+    # (a ray that crosses a gap into another blob running out of view counts too: then no tip
+    # is found, where one might be; asking the ray to stay mostly inside lost more than it won,
+    # 69 % against 74 % of frames tracked on docs/figures.py)
     still_in = starts_in & inside[np.arange(rays), last_seen]
     runs_to = np.where(still_in, dist[last_seen], -np.inf)
     if float(runs_to.max()) > reach[best]:
@@ -439,9 +443,26 @@ def tip_beyond_view(
     geometry: ContourGeometry, level: BlurLevel, width: int, height: int, *, within_px: float = 60.0
 ) -> float | None:
     """How far the hand tip must at least move along the forearm's image axis to leave the view,
-    pixels, when the forearm's blob runs on from the predicted tip to the image border (so the
-    hand ends beyond it); None when it does not, or when the border is more than ``within_px``
-    away.
+    when the forearm's blob runs on from the predicted tip to the image border (so the hand ends
+    beyond it).
+
+    Parameters
+    ----------
+    geometry : ContourGeometry
+        The predicted contour; its hand tip and the forearm's image axis there are used.
+    level : BlurLevel
+        The forearm's blurred mask. Only its rectangle is seen: where that stops short of the
+        border, the answer is None.
+    width, height : int
+        Image size, pixels.
+    within_px : float
+        The border is looked for this far from the predicted tip at most, pixels.
+
+    Returns
+    -------
+    float or None
+        Distance from the predicted tip to the border along the axis, pixels; None when the
+        blob does not run on to the border, or the border is farther than ``within_px``.
     """
     if not geometry.valid[-1]:
         return None

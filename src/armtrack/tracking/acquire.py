@@ -246,12 +246,19 @@ def _other_root(
 
 
 def tip_poses(camera: Camera, shape: ArmShape, upper_dir: FloatArray, tip_uv_px: FloatArray) -> list[ArmPose]:
-    """Poses with the upper arm along ``upper_dir`` (3,) whose hand tip images at ``tip_uv_px`` (2,).
+    """Poses with the upper arm along ``upper_dir`` whose hand tip images at ``tip_uv_px``.
 
     The tip lies where its camera ray meets the sphere of the forearm's reach around the elbow:
-    two points (the forearm tilted toward or away from the camera), one where the ray grazes
-    the sphere, and none where it passes beyond reach; then the forearm points at the ray's
-    nearest point.
+    two points (the forearm tilted toward or away from the camera), or one where the ray grazes
+    the sphere. Where the ray passes beyond reach, no pose puts the tip on it; then the one pose
+    returned points the forearm at the ray's nearest point.
+
+    Parameters
+    ----------
+    upper_dir : (3,) array
+        Unit direction of the upper arm, world frame.
+    tip_uv_px : (2,) array
+        The hand tip's pixel.
     """
     c = camera.position
     elbow = shape.shoulder_world + shape.upper_arm_length * upper_dir

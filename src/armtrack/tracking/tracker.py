@@ -137,6 +137,8 @@ class TrackerOptions:
     #: known: at the start pose or when found) and take no evidence from samples on it that a
     #: limb's colour model accepts too: a sleeve over a shirt of the same colour, a hand before
     #: the face. Without it, the body's own outline (the torso's side) passes for a limb's edge.
+    #: It is learned with the colour models, so it needs ``colour``; it is learned once per
+    #: track, from the pose the track starts at.
     body_mask: bool = True
     #: Width of the band around the arm left out of the body, pixels.
     body_margin_px: int = 7
@@ -339,7 +341,8 @@ class Tracker:
         fg = fg_full.mask
         masks = []
         arm: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
-        for poly in limb_polygons(self.camera, self.setup.arm, joints):
+        polygons = limb_polygons(self.camera, self.setup.arm, joints)
+        for poly in polygons:
             m: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
             if poly is not None and np.isfinite(poly).all():
                 cv2.fillPoly(m, [np.round(poly * 4).astype(np.int32)], 1, shift=2)
@@ -347,8 +350,10 @@ class Tracker:
                 m = np.asarray(cv2.erode(m, np.ones((5, 5), np.uint8)), dtype=np.uint8)
             masks.append(m)
         upper, fore = learn_limb_colours(frame_bgr, fg, masks, self.options.colour)
-        if self.options.body_mask:
-            k = 2 * self.options.body_margin_px + 1
+        whole_arm = all(p is not None and np.isfinite(p).all() for p in polygons)
+        # without both limbs' outlines, the rest of the foreground is not known to be body
+        if self.options.body_mask and whole_arm:
+            k = 2 * max(self.options.body_margin_px, 0) + 1
             near_arm = cv2.dilate(arm, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
             body = fg & (1 - np.asarray(near_arm, dtype=np.uint8))
             # specks of noise are no body
@@ -570,6 +575,8 @@ class Tracker:
                 if float(innov @ np.linalg.solve(s_cov, innov)) > opts.tip_gate:
                     self._gated_tip = found
                     found = None
+                else:
+                    self._gated_tip = None  # a later pass found the tip the prediction explains
             if found is None:
                 beyond = tip_beyond_view(geom, level_f, self.camera.width, self.camera.height)
                 if beyond is not None:
