@@ -412,8 +412,12 @@ def search_tip(
     filled = np.cumsum(inside, axis=1)[np.arange(rays), np.maximum(last_fall, 0)] / (
         np.maximum(last_fall, 0) + 1.0
     )
+    # the last sample each ray sees, and whether the blob is still there
+    all_seen = seen.all(axis=1)
+    last_seen = np.where(all_seen, len(dist) - 1, np.maximum(np.argmin(seen, axis=1) - 1, 0))
+    in_at_last = inside[np.arange(rays), last_seen]
     # a ray whose blob runs out of the image has no end in view: the tip may be beyond
-    exits = ~seen.all(axis=1) & (inside[:, :][np.arange(rays), np.maximum(np.argmin(seen, axis=1) - 1, 0)])
+    exits = ~all_seen & in_at_last
     good = starts_in & (last_fall >= 0) & (filled >= 0.8) & ~exits
     if not good.any():
         return None
@@ -421,11 +425,10 @@ def search_tip(
     best = int(np.argmax(reach))
     # a ray still inside the blob where it leaves the image or the search, farther out than
     # the best end, says that the hand goes on: the end found is the blob's side, not its tip
-    last_seen = np.where(seen.all(axis=1), len(dist) - 1, np.maximum(np.argmin(seen, axis=1) - 1, 0))
     # (a ray that crosses a gap into another blob running out of view counts too: then no tip
     # is found, where one might be; asking the ray to stay mostly inside lost more than it won,
     # 69 % against 74 % of frames tracked on docs/figures.py)
-    still_in = starts_in & inside[np.arange(rays), last_seen]
+    still_in = starts_in & in_at_last
     runs_to = np.where(still_in, dist[last_seen], -np.inf)
     if float(runs_to.max()) > reach[best]:
         return None

@@ -223,6 +223,19 @@ def propose_poses(
     return [sp for sp in out if sp[0] >= opts.min_score][: opts.proposals]
 
 
+def _ray_sphere(origin: FloatArray, ray: FloatArray, centre: FloatArray, radius: float) -> tuple[float, ...]:
+    """Distances along the unit ``ray`` from ``origin`` at which it meets the sphere (centre,
+    radius): two, one where it grazes, none where it passes by."""
+    b = float(ray @ (origin - centre))
+    c = float((origin - centre) @ (origin - centre)) - radius * radius
+    disc = b * b - c
+    if disc < 0:
+        return ()
+    if disc == 0:
+        return (-b,)
+    return (-b - math.sqrt(disc), -b + math.sqrt(disc))
+
+
 def _other_root(
     camera_centre: FloatArray, point: FloatArray, centre: FloatArray, radius: float
 ) -> FloatArray | None:
@@ -232,13 +245,10 @@ def _other_root(
     if dist < 1e-9:
         return None
     ray /= dist
-    b = float(ray @ (camera_centre - centre))
-    c = float((camera_centre - centre) @ (camera_centre - centre)) - radius * radius
-    disc = b * b - c
-    if disc < 0:
+    roots = _ray_sphere(camera_centre, ray, centre, radius)
+    if not roots:
         return None
-    roots = (-b - math.sqrt(disc), -b + math.sqrt(disc))
-    other = roots[0] if abs(roots[1] - dist) < abs(roots[0] - dist) else roots[1]
+    other = max(roots, key=lambda t: abs(t - dist))  # the root farther from ``point``
     if other <= 0 or abs(other - dist) < 1e-4:
         return None
     result: FloatArray = camera_centre + other * ray
@@ -263,10 +273,8 @@ def tip_poses(camera: Camera, shape: ArmShape, upper_dir: FloatArray, tip_uv_px:
     c = camera.position
     elbow = shape.shoulder_world + shape.upper_arm_length * upper_dir
     ray = camera.rays_world(tip_uv_px[None, :])[0]
-    b = float(ray @ (c - elbow))
-    cc = float((c - elbow) @ (c - elbow)) - shape.hand_reach**2
-    disc = b * b - cc
-    roots = [-b] if disc <= 0 else [-b - math.sqrt(disc), -b + math.sqrt(disc)]
+    # beyond reach: the ray's nearest point to the elbow
+    roots = _ray_sphere(c, ray, elbow, shape.hand_reach) or (float(ray @ (elbow - c)),)
     out = []
     for t in roots:
         if t <= 0:
@@ -298,12 +306,7 @@ def mirror_poses(camera: Camera, shape: ArmShape, pose: ArmPose) -> list[ArmPose
         # keep the hand tip's image: put it on its ray, at the forearm's reach from this elbow
         ray = hand - c
         ray /= np.linalg.norm(ray)
-        b = float(ray @ (c - e))
-        cc = float((c - e) @ (c - e)) - shape.hand_reach**2
-        disc = b * b - cc
-        if disc < 0:
-            continue
-        for t in (-b - math.sqrt(disc), -b + math.sqrt(disc)):
+        for t in _ray_sphere(c, ray, e, shape.hand_reach):
             if t <= 0:
                 continue
             h = c + t * ray

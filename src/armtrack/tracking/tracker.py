@@ -256,15 +256,14 @@ class Tracker:
         ]
         found: list[tuple[float, float, _Track, Measurements]] = []
         for pose in candidates:
-            cand = self._fresh_track(pose, time_s, bias, colours, angle_std=opts.search_angle_std)
-            post, meas, _, _ = self._iterate(cand.chart, cand.state, None, levels)
-            if post is None or meas is None:
+            refined = self._refine(pose, time_s, bias, colours, levels)
+            if refined is None:
                 continue
-            support, judged = _support(meas)
+            cand_chart, post, meas, support, judged = refined
             if judged < 6 or support < opts.reacquire_support:
                 continue
-            joints = joint_positions(self.setup.arm, pose_from_angles(cand.chart, post.mean[:N_ANGLES])[0])
-            chart, state = _recentred(cand.chart, post)
+            joints = joint_positions(self.setup.arm, pose_from_angles(cand_chart, post.mean[:N_ANGLES])[0])
+            chart, state = _recentred(cand_chart, post)
             # the pose that explains the most of its contour: a limb hidden in a flat region
             # (inside the torso) explains nothing, however well the rest agrees
             agree = support * judged
@@ -341,18 +340,20 @@ class Tracker:
         fg = fg_full.mask
         masks = []
         arm: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
-        polygons = limb_polygons(self.camera, self.setup.arm, joints)
+        polygons = [
+            p if p is not None and np.isfinite(p).all() else None
+            for p in limb_polygons(self.camera, self.setup.arm, joints)
+        ]
         for poly in polygons:
             m: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
-            if poly is not None and np.isfinite(poly).all():
+            if poly is not None:
                 cv2.fillPoly(m, [np.round(poly * 4).astype(np.int32)], 1, shift=2)
                 arm |= m
                 m = np.asarray(cv2.erode(m, np.ones((5, 5), np.uint8)), dtype=np.uint8)
             masks.append(m)
         upper, fore = learn_limb_colours(frame_bgr, fg, masks, self.options.colour)
-        whole_arm = all(p is not None and np.isfinite(p).all() for p in polygons)
         # without both limbs' outlines, the rest of the foreground is not known to be body
-        if self.options.body_mask and whole_arm:
+        if self.options.body_mask and all(p is not None for p in polygons):
             k = 2 * max(self.options.body_margin_px, 0) + 1
             near_arm = cv2.dilate(arm, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
             body = fg & (1 - np.asarray(near_arm, dtype=np.uint8))
@@ -460,18 +461,33 @@ class Tracker:
         for cand_pose in tip_poses(self.camera, self.setup.arm, pose.upper_dir, tip_uv_px):
             if float(cand_pose.upper_dir @ cand_pose.fore_dir) < math.cos(opts.max_elbow_flexion):
                 continue
-            cand = self._fresh_track(
-                cand_pose, time_s, post.mean[BIASES], track.colours, angle_std=opts.search_angle_std
-            )
-            c_post, c_meas, _, _ = self._iterate(cand.chart, cand.state, None, levels)
-            if c_post is None or c_meas is None:
+            refined = self._refine(cand_pose, time_s, post.mean[BIASES], track.colours, levels)
+            if refined is None:
                 continue
-            c_support, c_judged = _support(c_meas)
+            c_chart, c_post, c_meas, c_support, c_judged = refined
             agree = c_support * c_judged
             if c_support >= opts.accept_support and agree > best + opts.tie_points:
                 best = agree
-                result = (cand.chart, c_post, c_meas)
+                result = (c_chart, c_post, c_meas)
         return result
+
+    def _refine(
+        self,
+        pose: ArmPose,
+        time_s: float,
+        bias: FloatArray,
+        colours: tuple[LimbColours, LimbColours] | None,
+        levels: _Levels,
+    ) -> tuple[ArmChart, Gaussian, Measurements, float, int] | None:
+        """A candidate pose refined against the image from a loose prior around it: its chart,
+        posterior, last measurements and their support (share agreeing, points judged); None
+        where the update fails."""
+        cand = self._fresh_track(pose, time_s, bias, colours, angle_std=self.options.search_angle_std)
+        post, meas, _, _ = self._iterate(cand.chart, cand.state, None, levels)
+        if post is None or meas is None:
+            return None
+        support, judged = _support(meas)
+        return cand.chart, post, meas, support, judged
 
     def _iterate(
         self,
