@@ -19,15 +19,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
-from armtrack.geometry.arm import ArmChart, ArmShape, JointPositions, joint_positions_with_jacobian
+from armtrack.estimation.contour_kernel import contour_kernel
+from armtrack.geometry.arm import ArmChart, ArmShape, JointPositions
 from armtrack.geometry.camera import Camera
-from armtrack.geometry.outline import (
-    cone_outline,
-    cone_silhouette,
-    contact_point_jacobian,
-    ruling_points,
-    silhouette_jacobian,
-)
+from armtrack.geometry.outline import cone_outline
 from armtrack.vision.sampling import BlurLevel, sample
 
 FloatArray = NDArray[np.float64]
@@ -102,98 +97,35 @@ class ContourGeometry:
     wrist_uv_px: FloatArray
 
 
-def _segment_points(
-    camera: Camera,
-    start: FloatArray,
-    end: FloatArray,
-    radii: tuple[float, float],
-    d_start: FloatArray,
-    d_end: FloatArray,
-    t: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
-    """World contact points of one limb's two edges (2K, 3), their Jacobian (2K, 3, 4), the
-    tangents along the rulings (2K, 3) and the axis points (K, 3); None without a silhouette."""
-    r0, r1 = radii
-    sil = cone_silhouette(camera.position, start, end, r0, r1)
-    if not sil.ok:
-        return None
-    pts = ruling_points(start, end, r0, r1, sil.w, t).reshape(-1, 3)
-    radius = r0 + t * (r1 - r0)
-    d_w = silhouette_jacobian(sil, d_start, d_end)
-    d_pts = np.concatenate([contact_point_jacobian(t, radius, d_w[side], d_start, d_end) for side in (0, 1)])
-    axis = end - start
-    tangents = axis[None, :] + (r1 - r0) * np.repeat(sil.w, len(t), axis=0)
-    centres = start + t[:, None] * axis
-    return pts, d_pts, tangents, centres
-
-
 def contour_geometry(
     camera: Camera, shape: ArmShape, chart: ArmChart, angles: FloatArray, options: MeasurementOptions
 ) -> ContourGeometry:
-    """Predicted contour points, normals and their motion for chart ``angles`` (4,)."""
-    joints, d_joints = joint_positions_with_jacobian(shape, chart, angles)
+    """Predicted contour points, normals and their motion for chart ``angles`` (4,).
+
+    The edge points lie on each cone's two silhouette rulings (``geometry.outline``), the hand
+    tip on the forearm's axis; the work is done by the compiled
+    :func:`armtrack.estimation.contour_kernel.contour_kernel`.
+    """
     k = options.points_per_edge
-    zero = np.zeros((3, N_ANGLES))
-    segments = (
-        (joints.shoulder, joints.elbow, shape.upper_arm_diameter, zero, d_joints[0], options.upper_span),
-        (joints.elbow, joints.wrist, shape.forearm_diameter, d_joints[0], d_joints[1], options.fore_span),
+    uv, normal, width, d_uv, valid, joints, d_joints, wrist_uv = contour_kernel(
+        camera.position,
+        camera.world2cam,
+        np.array([camera.fx, camera.fy, camera.cx, camera.cy]),
+        camera.distortion,
+        shape.shoulder_world,
+        np.array([shape.upper_arm_length, shape.forearm_length, shape.hand_reach]),
+        np.array([shape.upper_arm_diameter, shape.forearm_diameter]) / 2.0,
+        np.array(
+            [
+                [chart.upper.centre, chart.upper.e1, chart.upper.e2],
+                [chart.fore.centre, chart.fore.e1, chart.fore.e2],
+            ]
+        ),
+        np.asarray(angles, dtype=float),
+        np.linspace(options.upper_span[0], options.upper_span[1], k),
+        np.linspace(options.fore_span[0], options.fore_span[1], k),
     )
-    n = 4 * k + 1
-    uv = np.full((n, 2), np.nan)
-    normal = np.tile([1.0, 0.0], (n, 1))
-    width = np.full(n, np.inf)
-    d_uv = np.zeros((n, 2, N_ANGLES))
-    valid = np.zeros(n, dtype=bool)
-    # gather every point to project in one call: edges, axis points, then hand tip and wrist
-    world: list[FloatArray] = []
-    parts: list[tuple[int, FloatArray, FloatArray]] = []
-    for seg, (start, end, diam, d_start, d_end, span) in enumerate(segments):
-        got = _segment_points(
-            camera,
-            start,
-            end,
-            (diam[0] / 2.0, diam[1] / 2.0),
-            d_start,
-            d_end,
-            np.linspace(span[0], span[1], k),
-        )
-        if got is None:
-            continue
-        pts, d_pts, tangents, centres = got
-        world += [pts, centres]
-        parts.append((seg, d_pts, tangents))
-    world.append(np.stack([joints.hand, joints.wrist]))
-    uv_all, d_uv_d_world, front = camera.project_with_jacobian(np.concatenate(world))
-    pos = 0
-    for seg, d_pts, tangents in parts:
-        rows = slice(2 * k * seg, 2 * k * (seg + 1))
-        e = slice(pos, pos + 2 * k)
-        c = slice(pos + 2 * k, pos + 3 * k)
-        pos += 3 * k
-        uv_e = uv_all[e]
-        jac = d_uv_d_world[e]
-        tangent = np.einsum("nij,nj->ni", jac, tangents)
-        nrm = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-        nrm /= np.sqrt((nrm * nrm).sum(axis=1))[:, None]
-        uv_axis = np.concatenate([uv_all[c], uv_all[c]])
-        side = np.sign(((uv_e - uv_axis) * nrm).sum(axis=1))
-        nrm *= np.where(side == 0, 1.0, side)[:, None]
-        wid = np.abs(((uv_e[:k] - uv_e[k:]) * nrm[:k]).sum(axis=1))
-        uv[rows] = uv_e
-        normal[rows] = nrm
-        width[rows] = np.concatenate([wid, wid])
-        d_uv[rows] = np.einsum("nij,njp->nip", jac, d_pts)
-        valid[rows] = front[e] & np.concatenate([front[c], front[c]]) & np.isfinite(uv_e).all(axis=1)
-    # hand tip: on the forearm axis, measured along the axis outward
-    uv_tip = uv_all[pos : pos + 2]
-    axis_img = uv_tip[0] - uv_tip[1]
-    axis_norm = float(np.hypot(axis_img[0], axis_img[1]))
-    if bool(front[pos] and front[pos + 1]) and axis_norm > 2.0:
-        uv[-1] = uv_tip[0]
-        normal[-1] = axis_img / axis_norm
-        d_uv[-1] = d_uv_d_world[pos] @ d_joints[2]
-        valid[-1] = True
-    return ContourGeometry(uv, normal, width, d_uv, valid, joints, d_joints, uv_tip[1].copy())
+    return ContourGeometry(uv, normal, width, d_uv, valid, JointPositions(*joints), d_joints, wrist_uv)
 
 
 def outline_polylines(camera: Camera, shape: ArmShape, joints: JointPositions) -> list[FloatArray]:

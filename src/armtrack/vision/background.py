@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 U8Array = NDArray[np.uint8]
@@ -237,14 +238,42 @@ def classify(
 def _shadow(model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int], mask: U8Array) -> U8Array:
     """1 where a foreground pixel is explained as a shadow of the background."""
     x0, y0, x1, y1 = roi
-    opts = model.options
-    pix = ycc.astype(np.float32)
-    ratio = pix[..., 0] * model._inv_luma[y0:y1, x0:x1]
-    lo, hi = opts.shadow_ratio
-    # chroma offsets from neutral (128) scale with the light in a shadow
-    off = model._chroma_offset[y0:y1, x0:x1]
-    err_cr = np.abs(pix[..., 1] - 128.0 - off[..., 0] * ratio)
-    err_cb = np.abs(pix[..., 2] - 128.0 - off[..., 1] * ratio)
-    tol = model._shadow_tol[y0:y1, x0:x1]
-    is_shadow = (ratio >= lo) & (ratio <= hi) & (err_cr <= tol) & (err_cb <= tol) & (mask == 1)
-    return is_shadow.astype(np.uint8)
+    lo, hi = model.options.shadow_ratio
+    return _shadow_kernel(
+        ycc,
+        mask,
+        model._inv_luma[y0:y1, x0:x1],
+        model._chroma_offset[y0:y1, x0:x1],
+        model._shadow_tol[y0:y1, x0:x1],
+        float(lo),
+        float(hi),
+    )
+
+
+@njit(cache=True)
+def _shadow_kernel(
+    ycc: U8Array,
+    mask: U8Array,
+    inv_luma: F32Array,
+    chroma_offset: F32Array,
+    tol: F32Array,
+    lo: float,
+    hi: float,
+) -> U8Array:
+    """:func:`_shadow` over the foreground pixels only, compiled (a few tens of thousands of
+    pixels a frame, where NumPy would make a dozen temporaries of the whole rectangle)."""
+    h, w = mask.shape
+    out = np.zeros((h, w), dtype=np.uint8)
+    for r in range(h):
+        for c in range(w):
+            if mask[r, c] != 1:
+                continue
+            ratio = np.float32(ycc[r, c, 0]) * inv_luma[r, c]
+            if ratio < lo or ratio > hi:
+                continue
+            # chroma offsets from neutral (128) scale with the light in a shadow
+            err_cr = abs(np.float32(ycc[r, c, 1]) - np.float32(128.0) - chroma_offset[r, c, 0] * ratio)
+            err_cb = abs(np.float32(ycc[r, c, 2]) - np.float32(128.0) - chroma_offset[r, c, 1] * ratio)
+            if err_cr <= tol[r, c] and err_cb <= tol[r, c]:
+                out[r, c] = 1
+    return out

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 F32Array = NDArray[np.float32]
@@ -90,30 +91,39 @@ def sample(level: BlurLevel, uv_px: FloatArray) -> tuple[FloatArray, FloatArray,
         Gradient with respect to full-resolution ``(x, y)`` (0 outside).
     inside : (M,) bool array
     """
-    f = float(level.factor)
-    x = (uv_px[:, 0] - level.origin_px[0] + 0.5) / f - 0.5
-    y = (uv_px[:, 1] - level.origin_px[1] + 0.5) / f - 0.5
-    h, w = level.image.shape
-    inside = np.isfinite(x) & np.isfinite(y) & (x >= 0) & (y >= 0) & (x <= w - 1) & (y <= h - 1)
-    xs = np.where(inside, x, 0.0)
-    ys = np.where(inside, y, 0.0)
-    c0 = np.minimum(xs.astype(np.intp), w - 2) if w > 1 else np.zeros(len(xs), np.intp)
-    r0 = np.minimum(ys.astype(np.intp), h - 2) if h > 1 else np.zeros(len(ys), np.intp)
-    ax = xs - c0
-    ay = ys - r0
-    w00 = (1 - ax) * (1 - ay)
-    w01 = ax * (1 - ay)
-    w10 = (1 - ax) * ay
-    w11 = ax * ay
-    c1 = np.minimum(c0 + 1, w - 1)
-    r1 = np.minimum(r0 + 1, h - 1)
+    x0, y0 = level.origin_px
+    return _bilinear(level.image, float(level.factor), float(x0), float(y0), np.asarray(uv_px, dtype=float))
 
-    img = level.image
-    i00, i01, i10, i11 = img[r0, c0], img[r0, c1], img[r1, c0], img[r1, c1]
-    value = np.where(inside, w00 * i00 + w01 * i01 + w10 * i10 + w11 * i11, 0.0)
-    # the exact derivative of the bilinear interpolant, so that values and gradients agree
-    gx = (1 - ay) * (i01 - i00) + ay * (i11 - i10)
-    gy = (1 - ax) * (i10 - i00) + ax * (i11 - i01)
-    grad = np.stack([gx, gy], axis=1) / f
-    grad[~inside] = 0.0
+
+@njit(cache=True)
+def _bilinear(
+    img: F32Array, f: float, x0: float, y0: float, uv_px: FloatArray
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """:func:`sample`'s loop, compiled (it runs a few hundred points, several times a frame)."""
+    h, w = img.shape
+    m = uv_px.shape[0]
+    value = np.zeros(m)
+    grad = np.zeros((m, 2))
+    inside = np.zeros(m, dtype=np.bool_)
+    for i in range(m):
+        x = (uv_px[i, 0] - x0 + 0.5) / f - 0.5
+        y = (uv_px[i, 1] - y0 + 0.5) / f - 0.5
+        # NaN fails every comparison, so a point behind the camera is outside
+        if not (x >= 0.0 and y >= 0.0 and x <= w - 1 and y <= h - 1):
+            continue
+        inside[i] = True
+        c0 = min(int(x), w - 2) if w > 1 else 0
+        r0 = min(int(y), h - 2) if h > 1 else 0
+        c1 = min(c0 + 1, w - 1)
+        r1 = min(r0 + 1, h - 1)
+        ax = x - c0
+        ay = y - r0
+        i00 = float(img[r0, c0])
+        i01 = float(img[r0, c1])
+        i10 = float(img[r1, c0])
+        i11 = float(img[r1, c1])
+        value[i] = (1 - ax) * (1 - ay) * i00 + ax * (1 - ay) * i01 + (1 - ax) * ay * i10 + ax * ay * i11
+        # the exact derivative of the bilinear interpolant, so that values and gradients agree
+        grad[i, 0] = ((1 - ay) * (i01 - i00) + ay * (i11 - i10)) / f
+        grad[i, 1] = ((1 - ax) * (i10 - i00) + ax * (i11 - i01)) / f
     return value, grad, inside
