@@ -1,0 +1,78 @@
+"""How the tracker holds up under capture conditions a real camera brings.
+
+Run by hand (about five minutes on 2 cores): ``.venv/bin/python docs/conditions.py``. Tracks the
+same four synthetic sequences (reaches with seeds 0-2 and the wave-hello clip, 10 s at the
+paper's 1/3 speed, shadows and noise on) under each condition and prints a Markdown table of
+the tracked share, the hand-tip RMS error and how many sequences had no loss.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import statistics
+from pathlib import Path
+
+MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mocap"
+
+SEQUENCES: list[dict[str, object]] = [
+    *[{"motion": "reach", "seed": s} for s in (0, 1, 2)],
+    {"motion": "mocap", "bvh": str(MOCAP / "cmu_141_16_wave_hello.bvh")},
+]
+
+#: (condition, SynthOptions keyword arguments)
+CONDITIONS: list[tuple[str, dict[str, object]]] = [
+    ("as for issue 3 (noise 2 grey levels, gain flicker 1 %, shadows)", {}),
+    ("JPEG quality 40", {"jpeg_quality": 40}),
+    ("motion blur (8 poses over half the frame time)", {"motion_blur": 8}),
+    ("gain flicker 5 % per frame", {"flicker": 0.05}),
+    ("sensor noise 6 grey levels", {"noise": 6.0}),
+    ("camera 25 degrees to the side", {"camera_azimuth_deg": 25.0}),
+    ("camera at 2 m (1.3 m above)", {"camera_distance": 2.0}),
+    ("left arm", {"side": "left"}),
+    ("no shadows", {"shadows": False}),
+]
+
+
+def run(job: tuple[int, int, float]) -> tuple[int, int, dict[str, object]]:
+    ci, si, speed = job
+    import cv2
+
+    cv2.setNumThreads(1)
+    from armtrack.eval.bench import score_track, track_sequence
+    from armtrack.synth.sequence import SynthOptions, make_sequence
+
+    kwargs = {**SEQUENCES[si], **CONDITIONS[ci][1]}
+    seq = make_sequence(SynthOptions(speed=speed, seconds=10.0, **kwargs))  # type: ignore[arg-type]
+    tracked = track_sequence(seq)
+    return ci, si, score_track(seq, tracked.results).to_dict()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--speed", type=float, default=1 / 3, help="motion speed factor (1 = natural)")
+    ap.add_argument("--json", action="store_true", help="print the per-sequence figures as JSON")
+    args = ap.parse_args()
+    jobs = [(ci, si, args.speed) for ci in range(len(CONDITIONS)) for si in range(len(SEQUENCES))]
+    with mp.Pool(2) as pool:
+        results = pool.map(run, jobs)
+    if args.json:
+        rows = [{"condition": CONDITIONS[c][0], "sequence": s, **d} for c, s, d in results]
+        print(json.dumps(rows, indent=1))
+        return
+    print("| condition | tracked (mean) | hand RMS, median (cm) | no loss |")
+    print("| --- | --- | --- | --- |")
+    for ci, (name, _) in enumerate(CONDITIONS):
+        figs = [d for c, _, d in results if c == ci]
+        shares = [float(d["tracked_share"]) for d in figs]  # type: ignore[arg-type]
+        rms = [float(d["hand_rms_m"]) for d in figs]  # type: ignore[arg-type]
+        no_loss = sum(d["time_to_first_loss_s"] is None for d in figs)
+        print(
+            f"| {name} | {statistics.mean(shares):.0%} | {100 * statistics.median(rms):.1f} "
+            f"| {no_loss} of {len(figs)} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
