@@ -110,3 +110,57 @@ def test_blurred_edge_profile_and_gradient():
         assert grad[0, 0] == pytest.approx(slope, rel=0.06)
         assert abs(grad[0, 1]) < 1e-6
         assert value[1] > 0.99
+
+
+def _ycc_frame(ycc: np.ndarray, rng: np.random.Generator, noise: float) -> np.ndarray:
+    import cv2
+
+    noisy = np.clip(ycc + rng.normal(0, noise, ycc.shape), 0, 255).astype(np.uint8)
+    return np.asarray(cv2.cvtColor(noisy, cv2.COLOR_YCrCb2BGR))
+
+
+@pytest.mark.parametrize("window, arm_kept", [(1, False), (5, True)])
+def test_noisy_camera_shadow_test_averages_over_a_window(window: int, arm_kept: bool) -> None:
+    """With chroma noise of 6 grey levels, a patch whose chroma departs from the shaded
+    background by 16 levels passes the per-pixel shadow test (tolerance 6 + 4 sigma = 30) and is
+    eaten; averaged over 5x5 pixels (tolerance 6 + 4 sigma / 5) it stays foreground. A real
+    shadow is suppressed either way."""
+    rng = np.random.default_rng(5)
+    scene = np.zeros((60, 120, 3))
+    scene[...] = (160.0, 140.0, 120.0)  # Y, Cr, Cb: chroma offsets +12, -8 from neutral
+    learner = BackgroundLearner()
+    for _ in range(40):
+        learner.add(_ycc_frame(scene, rng, 6.0))
+    model = learner.model(BackgroundOptions(gain_compensation=False, shadow_window_px=window))
+    frame = scene.copy()
+    ratio = 0.6
+    frame[10:50, 10:50] = (160.0 * ratio, 128 + 12 * ratio, 128 - 8 * ratio)  # a shadow
+    frame[10:50, 70:110] = (160.0 * ratio, 128 + 12 * ratio + 16.0, 128 - 8 * ratio)  # an arm
+    mask, _ = foreground_mask(model, _ycc_frame(frame, rng, 6.0))
+    inner_shadow = mask[14:46, 14:46].mean()
+    inner_arm = mask[14:46, 74:106].mean()
+    assert inner_shadow < 0.05
+    if arm_kept:
+        assert inner_arm > 0.95
+    else:
+        assert inner_arm < 0.5
+
+
+def test_clean_camera_shadow_test_is_per_pixel() -> None:
+    """At the chroma's noise floor nothing is averaged: the window changes no pixel."""
+    rng = np.random.default_rng(6)
+    base, frames = _frames(rng, noise=1.0)
+    test = base.copy()
+    test[10:40, 10:40] *= 0.6  # a shadow
+    test[30:50, 40:70] = (60.0, 200.0, 90.0)  # something else
+    frame = np.clip(test + rng.normal(0, 1.0, test.shape), 0, 255).astype(np.uint8)
+    masks = []
+    for window in (1, 5):
+        learner = BackgroundLearner()
+        for f in frames:
+            learner.add(f)
+        model = learner.model(BackgroundOptions(shadow_window_px=window))
+        assert model._shadow_averaged is None
+        masks.append(foreground_mask(model, frame)[0])
+    assert masks[0][30:50, 40:70].mean() > 0.95 and masks[0][12:28, 12:38].mean() < 0.05
+    np.testing.assert_array_equal(masks[0], masks[1])

@@ -30,6 +30,13 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--no-shadows", action="store_true", help="do not suppress shadows in the foreground mask")
     g.add_argument("--no-gain", action="store_true", help="do not compensate global gain/exposure changes")
     g.add_argument(
+        "--shadow-window",
+        type=int,
+        default=bg.shadow_window_px,
+        help="pixels (side of a square) over which a noisy camera's chroma is averaged in the shadow test "
+        "(1: per pixel)",
+    )
+    g.add_argument(
         "--levels",
         default=",".join(str(f) for f in _DEFAULT.levels),
         help="blur-pyramid factors, coarse to fine (1 = the paper's single level at sigma 1.66 px)",
@@ -63,6 +70,8 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             raise UserError(f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}")
     if args.points_per_edge < 1 or args.samples_across < 1:
         raise UserError("--points-per-edge and --samples-across must be at least 1")
+    if not 1 <= args.shadow_window <= 31:
+        raise UserError(f"--shadow-window must be 1 to 31 pixels, got {args.shadow_window}")
     n = args.samples_across
     offsets = tuple(float(k - (n - 1) / 2.0) for k in range(n))
     return replace(
@@ -73,6 +82,7 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             t_chroma=args.t_chroma,
             shadow_suppression=not args.no_shadows,
             gain_compensation=not args.no_gain,
+            shadow_window_px=args.shadow_window,
         ),
         measurement=replace(_DEFAULT.measurement, points_per_edge=args.points_per_edge, offsets=offsets),
         dynamics=replace(_DEFAULT.dynamics, accel_density=args.accel_density),

@@ -43,6 +43,10 @@ class BackgroundOptions:
     shadow_ratio: tuple[float, float] = (0.35, 0.97)
     #: Allowed chroma departure of a shadow pixel, grey levels after scaling by the ratio.
     shadow_chroma_tol: float = 6.0
+    #: Side of the square window over which the chroma departures are averaged before they are
+    #: tested (1: per pixel). Shadows are wide and smooth, so averaging shrinks the pixels'
+    #: noise (and with it the tolerance) while a limb's own colour stays as far off as it was.
+    shadow_window_px: int = 5
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +74,8 @@ class BackgroundModel:
     _inv_luma: F32Array
     _chroma_offset: F32Array
     _shadow_tol: F32Array
+    #: Where the shadow test averages the chroma departures (None: nowhere).
+    _shadow_averaged: NDArray[np.bool_] | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -130,7 +136,13 @@ def build_model(
     sigma32 = sigma.astype(np.float32)
     inv_luma = (1.0 / np.maximum(mean32[..., 0], 1.0)).astype(np.float32)
     chroma_offset = np.ascontiguousarray(mean32[..., 1:] - 128.0)
-    shadow_tol = options.shadow_chroma_tol + options.t_chroma * np.maximum(sigma32[..., 1], sigma32[..., 2])
+    # where the camera is noisy (the chroma's spread well above its floor), the departures are
+    # averaged over the window and their noise falls with its side; elsewhere they stay per pixel
+    window = max(int(options.shadow_window_px), 1)
+    chroma_sigma = np.maximum(sigma32[..., 1], sigma32[..., 2])
+    averaged = chroma_sigma > _NOISY * options.min_sigma_chroma
+    noise = np.where(averaged, chroma_sigma / window, chroma_sigma)
+    shadow_tol = options.shadow_chroma_tol + options.t_chroma * noise
     return BackgroundModel(
         mean32,
         sigma32,
@@ -143,10 +155,14 @@ def build_model(
         inv_luma,
         chroma_offset,
         shadow_tol.astype(np.float32),
+        averaged if window > 1 and averaged.any() else None,
     )
 
 
 _LUMA_BGR = np.array([0.114, 0.587, 0.299])
+
+#: A pixel's chroma counts as noisy where its spread exceeds this many times the floor.
+_NOISY = 2.0
 
 
 def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
@@ -238,42 +254,46 @@ def classify(
 def _shadow(model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int], mask: U8Array) -> U8Array:
     """1 where a foreground pixel is explained as a shadow of the background."""
     x0, y0, x1, y1 = roi
-    lo, hi = model.options.shadow_ratio
-    return _shadow_kernel(
-        ycc,
-        mask,
-        model._inv_luma[y0:y1, x0:x1],
-        model._chroma_offset[y0:y1, x0:x1],
-        model._shadow_tol[y0:y1, x0:x1],
-        float(lo),
-        float(hi),
-    )
+    opts = model.options
+    lo, hi = opts.shadow_ratio
+    err, ratio = _shadow_departure(ycc, model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1])
+    averaged = model._shadow_averaged
+    if averaged is not None:
+        window = max(int(opts.shadow_window_px), 1)
+        mean_err = np.asarray(cv2.blur(err, (window, window), borderType=cv2.BORDER_REPLICATE), np.float32)
+        err = np.where(averaged[y0:y1, x0:x1, None], mean_err, err)
+    return _shadow_test(err, ratio, mask, model._shadow_tol[y0:y1, x0:x1], float(lo), float(hi))
 
 
 @njit(cache=True)
-def _shadow_kernel(
-    ycc: U8Array,
-    mask: U8Array,
-    inv_luma: F32Array,
-    chroma_offset: F32Array,
-    tol: F32Array,
-    lo: float,
-    hi: float,
+def _shadow_departure(ycc: U8Array, inv_luma: F32Array, chroma_offset: F32Array) -> tuple[F32Array, F32Array]:
+    """Per pixel: the chroma departures (h, w, 2) from the background's chroma scaled by the
+    luminance ratio (a shadow's chroma offsets from neutral shrink with its light), and that
+    ratio (h, w)."""
+    h, w = inv_luma.shape
+    err = np.empty((h, w, 2), dtype=np.float32)
+    ratio = np.empty((h, w), dtype=np.float32)
+    for r in range(h):
+        for c in range(w):
+            q = np.float32(ycc[r, c, 0]) * inv_luma[r, c]
+            ratio[r, c] = q
+            err[r, c, 0] = np.float32(ycc[r, c, 1]) - np.float32(128.0) - chroma_offset[r, c, 0] * q
+            err[r, c, 1] = np.float32(ycc[r, c, 2]) - np.float32(128.0) - chroma_offset[r, c, 1] * q
+    return err, ratio
+
+
+@njit(cache=True)
+def _shadow_test(
+    err: F32Array, ratio: F32Array, mask: U8Array, tol: F32Array, lo: float, hi: float
 ) -> U8Array:
-    """:func:`_shadow` over the foreground pixels only, compiled (a few tens of thousands of
-    pixels a frame, where NumPy would make a dozen temporaries of the whole rectangle)."""
+    """1 where a foreground pixel is darker than the background within the shadow's ratios and
+    its (averaged) chroma departures are within the tolerance."""
     h, w = mask.shape
     out = np.zeros((h, w), dtype=np.uint8)
     for r in range(h):
         for c in range(w):
-            if mask[r, c] != 1:
+            if mask[r, c] != 1 or ratio[r, c] < lo or ratio[r, c] > hi:
                 continue
-            ratio = np.float32(ycc[r, c, 0]) * inv_luma[r, c]
-            if ratio < lo or ratio > hi:
-                continue
-            # chroma offsets from neutral (128) scale with the light in a shadow
-            err_cr = abs(np.float32(ycc[r, c, 1]) - np.float32(128.0) - chroma_offset[r, c, 0] * ratio)
-            err_cb = abs(np.float32(ycc[r, c, 2]) - np.float32(128.0) - chroma_offset[r, c, 1] * ratio)
-            if err_cr <= tol[r, c] and err_cb <= tol[r, c]:
+            if abs(err[r, c, 0]) <= tol[r, c] and abs(err[r, c, 1]) <= tol[r, c]:
                 out[r, c] = 1
     return out
