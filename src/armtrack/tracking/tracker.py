@@ -178,6 +178,7 @@ class Tracker:
         #: and, per pyramid factor, the part of it each limb's colour model accepts.
         self._body_pixels: NDArray[np.uint8] | None = None
         self._body: dict[int, _BodyLevel] | None = None
+        compile_kernels(self.setup, self.options)
 
     # ------------------------------------------------------------------ background
     def learn_background(self, frame_bgr: NDArray[np.uint8]) -> None:
@@ -684,6 +685,29 @@ class Tracker:
             samples_uv_px=samples,
             stage_ms=stage_ms,
         )
+
+
+def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
+    """Run the per-frame path's compiled kernels once on small inputs of the types they get.
+
+    The first run after installing compiles them (about 15 s), later runs load them from the
+    cache (a fraction of a second); either way it happens here, when the tracker is made,
+    rather than at the first tracked frame of a live stream.
+    """
+    shape = setup.arm
+    down = np.array([0.0, 0.0, -1.0])
+    chart = ArmChart.at(ArmPose(down, down))
+    contour_geometry(setup.camera, shape, chart, np.zeros(N_ANGLES), options.measurement)
+    sample(blur_level(np.ones((4, 4), np.uint8)), np.array([[1.0, 1.0]]))
+    # the shadow test, over a whole frame and over a rectangle of one (slices of other layouts)
+    learner = BackgroundLearner()
+    scene = np.full((8, 8, 3), 120, np.uint8)
+    learner.add(scene)
+    shaded = scene.copy()
+    shaded[2:6, 2:6] = 60
+    model = learner.model(options.background)
+    for roi in (None, (1, 1, 7, 7)):
+        classify(model, shaded, roi=roi, gain=1.0)
 
 
 class _Levels:
