@@ -142,8 +142,17 @@ def test_noisy_camera_shadow_test_averages_over_a_window(window: int, arm_kept: 
     assert inner_shadow < 0.05
     if arm_kept:
         assert inner_arm > 0.95
+        # the mean is over shadow candidates only: the patch's edge beside the plain
+        # background is not diluted (a plain mean left 0.1 of the first column)
+        assert mask[14:46, 70].mean() > 0.9 and mask[14:46, 109].mean() > 0.9
     else:
         assert inner_arm < 0.5
+
+
+def test_shadow_window_must_be_odd() -> None:
+    for bad in (0, 4):
+        with pytest.raises(ValueError, match="odd"):
+            BackgroundOptions(shadow_window_px=bad)
 
 
 def test_clean_camera_shadow_test_is_per_pixel() -> None:

@@ -70,8 +70,8 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             raise UserError(f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}")
     if args.points_per_edge < 1 or args.samples_across < 1:
         raise UserError("--points-per-edge and --samples-across must be at least 1")
-    if not 1 <= args.shadow_window <= 31:
-        raise UserError(f"--shadow-window must be 1 to 31 pixels, got {args.shadow_window}")
+    if not 1 <= args.shadow_window <= 31 or args.shadow_window % 2 == 0:
+        raise UserError(f"--shadow-window must be an odd number of pixels, 1 to 31, got {args.shadow_window}")
     n = args.samples_across
     offsets = tuple(float(k - (n - 1) / 2.0) for k in range(n))
     return replace(

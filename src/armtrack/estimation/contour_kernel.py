@@ -26,7 +26,7 @@ FloatArray = NDArray[np.float64]
 _MIN_DEPTH_M = 1e-6
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _direction(centre, e1, e2, a, b, out_dir, out_jac):  # type: ignore[no-untyped-def]
     """Exponential map of one chart (``direction_from_chart``) into ``out_dir`` (3,), ``out_jac`` (3, 2)."""
     r = math.hypot(a, b)
@@ -54,12 +54,12 @@ def _direction(centre, e1, e2, a, b, out_dir, out_jac):  # type: ignore[no-untyp
         out_jac[i, 1] = -s * db * centre[i] + dsinc_dr * db * t + sinc * e2[i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _cross3(x, y):  # type: ignore[no-untyped-def]
     return np.array([x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _segment(cam_pos, start, end, r0, r1, d_start, d_end, t, pts, d_pts, tangents, centres):  # type: ignore[no-untyped-def]
     """One cone's contact points (2K, 3), their Jacobian (2K, 3, 4), the rulings' tangents (2K, 3)
     and the axis points (K, 3), written into the arrays given; False without a silhouette.
@@ -151,7 +151,7 @@ def _segment(cam_pos, start, end, r0, r1, d_start, d_end, t, pts, d_pts, tangent
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _project(pt, cam_pos, world2cam, fx, fy, cx, cy, dist, uv, jac):  # type: ignore[no-untyped-def]
     """One world point to pixels (``project_with_jacobian``) into ``uv`` (2,), ``jac`` (2, 3);
     returns whether it is in front of the camera (NaN behind)."""
@@ -189,7 +189,7 @@ def _project(pt, cam_pos, world2cam, fx, fy, cx, cy, dist, uv, jac):  # type: ig
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def contour_kernel(  # type: ignore[no-untyped-def]
     cam_pos,
     world2cam,

@@ -48,6 +48,10 @@ class BackgroundOptions:
     #: noise (and with it the tolerance) while a limb's own colour stays as far off as it was.
     shadow_window_px: int = 5
 
+    def __post_init__(self) -> None:
+        if self.shadow_window_px < 1 or self.shadow_window_px % 2 == 0:
+            raise ValueError(f"shadow_window_px must be an odd number >= 1, got {self.shadow_window_px}")
+
 
 @dataclass(frozen=True, eq=False)
 class BackgroundModel:
@@ -138,7 +142,7 @@ def build_model(
     chroma_offset = np.ascontiguousarray(mean32[..., 1:] - 128.0)
     # where the camera is noisy (the chroma's spread well above its floor), the departures are
     # averaged over the window and their noise falls with its side; elsewhere they stay per pixel
-    window = max(int(options.shadow_window_px), 1)
+    window = options.shadow_window_px
     chroma_sigma = np.maximum(sigma32[..., 1], sigma32[..., 2])
     averaged = chroma_sigma > _NOISY * options.min_sigma_chroma
     noise = np.where(averaged, chroma_sigma / window, chroma_sigma)
@@ -259,13 +263,19 @@ def _shadow(model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int]
     err, ratio = _shadow_departure(ycc, model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1])
     averaged = model._shadow_averaged
     if averaged is not None:
-        window = max(int(opts.shadow_window_px), 1)
-        mean_err = np.asarray(cv2.blur(err, (window, window), borderType=cv2.BORDER_REPLICATE), np.float32)
+        # the mean over the window's shadow candidates only: a limb's pixel beside the plain
+        # background keeps its full departure rather than one diluted by the background's zeros
+        window = (opts.shadow_window_px, opts.shadow_window_px)
+        cand = ((mask == 1) & (ratio >= lo) & (ratio <= hi)).astype(np.float32)
+        edge = cv2.BORDER_REPLICATE
+        total = np.asarray(cv2.blur(err * cand[..., None], window, borderType=edge), np.float32)
+        count = np.asarray(cv2.blur(cand, window, borderType=edge), np.float32)
+        mean_err = total / np.maximum(count, 1e-6)[..., None]
         err = np.where(averaged[y0:y1, x0:x1, None], mean_err, err)
     return _shadow_test(err, ratio, mask, model._shadow_tol[y0:y1, x0:x1], float(lo), float(hi))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _shadow_departure(ycc: U8Array, inv_luma: F32Array, chroma_offset: F32Array) -> tuple[F32Array, F32Array]:
     """Per pixel: the chroma departures (h, w, 2) from the background's chroma scaled by the
     luminance ratio (a shadow's chroma offsets from neutral shrink with its light), and that
@@ -282,7 +292,7 @@ def _shadow_departure(ycc: U8Array, inv_luma: F32Array, chroma_offset: F32Array)
     return err, ratio
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _shadow_test(
     err: F32Array, ratio: F32Array, mask: U8Array, tol: F32Array, lo: float, hi: float
 ) -> U8Array:

@@ -95,7 +95,7 @@ def sample(level: BlurLevel, uv_px: FloatArray) -> tuple[FloatArray, FloatArray,
     return _bilinear(level.image, float(level.factor), float(x0), float(y0), np.asarray(uv_px, dtype=float))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _bilinear(
     img: F32Array, f: float, x0: float, y0: float, uv_px: FloatArray
 ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
