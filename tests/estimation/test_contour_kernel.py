@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from armtrack.estimation import contour_kernel
 from armtrack.estimation.measurements import MeasurementOptions, contour_geometry
+from armtrack.geometry import camera as camera_module
 from armtrack.geometry.arm import ArmChart, ArmPose, ArmShape, joint_positions_with_jacobian
 from armtrack.geometry.camera import Camera
 from armtrack.geometry.outline import (
@@ -119,3 +121,28 @@ def test_kernel_outward_normals_and_widths() -> None:
     # the hand tip's normal points from the wrist to the tip
     along = geom.uv_px[-1] - geom.wrist_uv_px
     np.testing.assert_allclose(geom.normal_px[-1], along / np.linalg.norm(along), atol=1e-12)
+
+
+def test_rows_behind_the_camera_are_invalid() -> None:
+    """A camera between the shoulder and the hand: the upper arm lies behind it (its rows are not
+    valid and carry NaN), the hand tip in front of it is valid, and every valid row is finite."""
+    # camera axes in world terms: x_cam = -y, y_cam = -z, z_cam = +x (it looks along +x)
+    world2cam = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
+    camera = Camera(
+        640, 480, 500.0, 500.0, 320.0, 240.0, world2cam=world2cam, position=np.array([0.35, 0.3, 0.0])
+    )
+    shape = ArmShape(shoulder=(0.0, 0.0, 0.0))
+    forward = np.array([1.0, 0.0, 0.0])
+    k = 6
+    geom = contour_geometry(
+        camera, shape, ArmChart.at(ArmPose(forward, forward)), np.zeros(4), MeasurementOptions()
+    )
+    assert not geom.valid[: 2 * k].any()
+    assert np.isnan(geom.uv_px[: 2 * k]).all()
+    assert geom.valid[-1]
+    assert geom.valid[2 * k : 4 * k].any()  # the forearm's far end is in front
+    v = geom.valid
+    assert np.isfinite(geom.uv_px[v]).all() and np.isfinite(geom.d_uv_d_angles[v]).all()
+    np.testing.assert_allclose(np.linalg.norm(geom.normal_px[v], axis=1), 1.0, atol=1e-12)
+    # the kernel's depth limit is the camera module's
+    assert contour_kernel._MIN_DEPTH_M == camera_module.MIN_DEPTH_M
