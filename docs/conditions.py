@@ -1,6 +1,6 @@
 """How the tracker holds up under capture conditions a real camera brings.
 
-Run by hand (about five minutes on 2 cores): ``.venv/bin/python docs/conditions.py``. Tracks the
+Run by hand (about ten minutes on 2 cores): ``.venv/bin/python docs/conditions.py``. Tracks the
 same four synthetic sequences (reaches with seeds 0-2 and the wave-hello clip, 10 s at the
 paper's 1/3 speed, shadows and noise on) under each condition and prints a Markdown table of
 the tracked share, the hand-tip RMS error and how many sequences had no loss.
@@ -27,6 +27,7 @@ CONDITIONS: list[tuple[str, dict[str, object]]] = [
     ("JPEG quality 40", {"jpeg_quality": 40}),
     ("motion blur (8 poses over half the frame time)", {"motion_blur": 8}),
     ("gain flicker 5 % per frame", {"flicker": 0.05}),
+    ("sensor noise 4 grey levels", {"noise": 4.0}),
     ("sensor noise 6 grey levels", {"noise": 6.0}),
     ("camera 25 degrees to the side", {"camera_azimuth_deg": 25.0}),
     ("camera at 2 m (1.3 m above)", {"camera_distance": 2.0}),

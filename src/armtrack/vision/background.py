@@ -166,7 +166,7 @@ def build_model(
 _LUMA_BGR = np.array([0.114, 0.587, 0.299])
 
 #: A pixel's chroma counts as noisy where its spread exceeds this many times the floor.
-_NOISY = 2.0
+_NOISY = 1.5
 
 
 def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
