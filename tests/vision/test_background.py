@@ -173,3 +173,22 @@ def test_clean_camera_shadow_test_is_per_pixel() -> None:
         masks.append(foreground_mask(model, frame)[0])
     assert masks[0][30:50, 40:70].mean() > 0.95 and masks[0][12:28, 12:38].mean() < 0.05
     np.testing.assert_array_equal(masks[0], masks[1])
+
+
+def test_a_stray_noisy_pixel_does_not_switch_averaging_on() -> None:
+    rng = np.random.default_rng(7)
+    base, frames = _frames(rng, noise=1.0)
+    learner = BackgroundLearner()
+    for f in frames:
+        g = f.copy()
+        g[30, 40] = rng.integers(0, 255, 3)  # one flickering pixel
+        learner.add(g)
+    assert learner.model(BackgroundOptions(shadow_window_px=5))._shadow_averaged is None
+    # a noisy region does
+    learner = BackgroundLearner()
+    for f in frames:
+        g = f.copy()
+        g[10:30, 10:30] = np.clip(g[10:30, 10:30] + rng.normal(0, 8.0, (20, 20, 3)), 0, 255)
+        learner.add(g)
+    averaged = learner.model(BackgroundOptions(shadow_window_px=5))._shadow_averaged
+    assert averaged is not None and averaged[12:28, 12:28].all() and not averaged[40:, 50:].any()

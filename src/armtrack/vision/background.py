@@ -145,6 +145,9 @@ def build_model(
     window = options.shadow_window_px
     chroma_sigma = np.maximum(sigma32[..., 1], sigma32[..., 2])
     averaged = chroma_sigma > _NOISY * options.min_sigma_chroma
+    # a noisy camera is noisy over whole regions: a stray pixel (a flickering edge) is not one
+    opened = cv2.morphologyEx(averaged.astype(np.uint8), cv2.MORPH_OPEN, np.ones((window, window), np.uint8))
+    averaged = np.asarray(opened, dtype=bool)
     noise = np.where(averaged, chroma_sigma / window, chroma_sigma)
     shadow_tol = options.shadow_chroma_tol + options.t_chroma * noise
     return BackgroundModel(
@@ -262,7 +265,7 @@ def _shadow(model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int]
     lo, hi = opts.shadow_ratio
     err, ratio = _shadow_departure(ycc, model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1])
     averaged = model._shadow_averaged
-    if averaged is not None:
+    if averaged is not None and averaged[y0:y1, x0:x1].any():
         # the mean over the window's shadow candidates only: a limb's pixel beside the plain
         # background keeps its full departure rather than one diluted by the background's zeros
         window = (opts.shadow_window_px, opts.shadow_window_px)
