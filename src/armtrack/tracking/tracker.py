@@ -334,8 +334,6 @@ class Tracker:
         """Colour models of both limbs from a frame where the arm is at ``pose``."""
         if self.options.colour is None or self.background is None:
             return None
-        from armtrack.geometry.arm import joint_positions
-
         joints = joint_positions(self.setup.arm, pose)
         fg_full = classify(self.background, frame_bgr)
         fg = fg_full.mask
