@@ -9,7 +9,10 @@ their NumPy form beside their derivations (``geometry/arm.py``: ``direction_from
 ``joint_positions_with_jacobian``; ``geometry/outline.py``: ``cone_silhouette``,
 ``silhouette_jacobian``, ``contact_point_jacobian``; ``geometry/camera.py``:
 ``project_with_jacobian``), where drawing, the global search and the tests use them; the tests
-check this kernel against them and against finite differences.
+check this kernel against them and against finite differences. The kernel keeps its own copy
+rather than calling compiled versions of them in those modules: numba's on-disk cache is
+invalidated only when the kernel's own file changes, not a file it calls into
+(numba/numba#8396), so an edit there would leave a stale compiled kernel.
 """
 
 from __future__ import annotations
