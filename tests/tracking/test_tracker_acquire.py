@@ -9,6 +9,7 @@ from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
 from armtrack.io.setup import StartPose, paper_camera
 from armtrack.synth.sequence import SynthOptions, make_sequence
 from armtrack.tracking.acquire import mirror_poses, sphere_directions, tip_poses
+from armtrack.tracking.tracker import TrackerOptions
 
 
 def test_a_setup_without_a_start_pose_finds_the_arm_by_itself() -> None:
@@ -91,3 +92,24 @@ def test_tip_poses_beyond_reach_point_at_the_ray() -> None:
     nearest = camera.position + float(ray @ (elbow - camera.position)) * ray
     want = (nearest - elbow) / np.linalg.norm(nearest - elbow)
     np.testing.assert_allclose(poses[0].fore_dir, want, atol=1e-9)
+
+
+def test_a_track_that_keeps_failing_is_searched_for_before_it_is_lost() -> None:
+    # the arm jumps to another pose (a cut): the old estimate explains little of the image
+    seq = make_sequence(SynthOptions(motion="reach", seconds=3.5, speed=1.0 / 3.0, seed=5, cut_at=2.3))
+    cut = seq.setup.background_frames + int(round((1.0 + 2.3) * seq.setup.camera.fps))  # after the hold
+
+    def frames_to_recover(options: TrackerOptions) -> int:
+        run = track_sequence(seq, options)
+        err = [
+            np.inf if r.hand_world is None else float(np.linalg.norm(r.hand_world - seq.truth.hand[i]))
+            for i, r in enumerate(run.results)
+        ]
+        assert max(err[seq.setup.background_frames : cut - 1]) < 0.07  # tracked up to the cut
+        return next(i - cut for i in range(cut, len(err) - 5) if max(err[i : i + 5]) < 0.10)
+
+    # measured: 1 frame with the search while tracking, 6 when it waits for the loss
+    early = frames_to_recover(TrackerOptions())
+    late = frames_to_recover(TrackerOptions(redetect_support=None))
+    assert early <= 3
+    assert late >= TrackerOptions().lose_frames

@@ -14,14 +14,14 @@ WRIST = np.array([80.0, 100.0])
 PREDICTED_TIP = np.array([80.0, 150.0])  # straight down the image from the wrist
 
 
-def _geometry() -> ContourGeometry:
+def _geometry(tip: np.ndarray = PREDICTED_TIP) -> ContourGeometry:
     """Only the hand tip's entries matter to the search: its point, the forearm's image axis
     (its normal) and the wrist."""
     n = 25
     uv = np.zeros((n, 2))
-    uv[-1] = PREDICTED_TIP
+    uv[-1] = tip
     normal = np.tile([1.0, 0.0], (n, 1))
-    normal[-1] = (PREDICTED_TIP - WRIST) / np.linalg.norm(PREDICTED_TIP - WRIST)
+    normal[-1] = (tip - WRIST) / np.linalg.norm(tip - WRIST)
     z = np.zeros(3)
     return ContourGeometry(
         uv_px=uv,
@@ -71,3 +71,11 @@ def test_a_hand_running_out_of_the_image_puts_the_tip_beyond_the_border() -> Non
     assert tip_beyond_view(geom, blur_level(_mask(170, thumb=False)), W, H) is None
     # nor does a border farther than the search looks
     assert tip_beyond_view(geom, blur_level(_mask(H + 20, thumb=False)), W, H, within_px=30.0) is None
+
+
+def test_a_tip_too_short_for_a_coarse_level_finds_none() -> None:
+    # a hand seen nearly end-on (5 px from wrist to tip) at factor 8 (sigma 13 px): the
+    # search's step is longer than its whole range, so there is no profile and no tip (this
+    # raised on an empty argmax once)
+    level = blur_level(_mask(160, thumb=False), factor=8)
+    assert search_tip(_geometry(WRIST + np.array([0.0, 5.0])), level) is None

@@ -325,6 +325,8 @@ def search_tip(
         return None
     step = max(1.0, level.sigma_px / 2.0)
     dist = np.arange(0.3 * length, max_stretch * length, step)
+    if len(dist) < 2:  # a short tip on a coarse level: no profile to find an end in
+        return None
     ang = np.radians(np.linspace(-half_angle_deg, half_angle_deg, rays))
     c, s = np.cos(ang), np.sin(ang)
     dirs = np.stack([c * axis[0] - s * axis[1], s * axis[0] + c * axis[1]], axis=1)  # (R, 2)

@@ -145,6 +145,14 @@ class TrackerOptions:
     #: Fill ``FrameResult.outline_uv_px`` (for displays; costs about a millisecond a frame).
     want_outline: bool = False
     default_fps: float = 30.0
+    #: Search the whole frame again, while still tracking, when less than this share of the
+    #: contour (or of either limb's) has agreed with the image for ``redetect_after`` frames
+    #: running; a found pose replaces the estimate if it explains more contour points (None:
+    #: search only once the track is lost, after ``lose_frames``).
+    redetect_support: float | None = 0.5
+    redetect_after: int = 2
+    #: At most one such search every this many frames.
+    redetect_every: int = 3
 
 
 @dataclass
@@ -154,6 +162,11 @@ class _Track:
     time_s: float
     bad_frames: int = 0
     colours: tuple[LimbColours, LimbColours] | None = None
+
+
+#: A pose found by a search and refined: (contour points it explains, its hand's x, the track
+#: it starts, its last measurements).
+_Found = tuple[float, float, _Track, Measurements]
 
 
 class Tracker:
@@ -170,6 +183,8 @@ class Tracker:
         self.background: BackgroundModel | None = None
         self._track: _Track | None = None
         self._searches = 0
+        self._since_redetect = 0
+        self._low_frames = 0
         self._gain: float | None = None
         self._frames_since_gain = 0
         #: The hand tip last found in the image but gated out as too far from the prediction.
@@ -224,11 +239,49 @@ class Tracker:
         if opts.acquire is None or (self._searches - 1) % opts.search_every != 0:
             return FrameResult(frame, time_s, status, reason)
         t0 = time.perf_counter()
-        full = (0, 0, self.camera.width, self.camera.height)
         colours = old.colours if old is not None else None
+        bias = old.state.mean[BIASES] if old is not None else np.zeros(2)
+        found = self._find(frame_bgr, time_s, colours, bias)
+        if found is None:
+            return FrameResult(frame, time_s, status, "no foreground in view")
+        ms = {"search": (time.perf_counter() - t0) * 1e3}
+        best = _best_found(found, opts.reacquire_points, opts.tie_points)
+        if best is None:
+            return FrameResult(frame, time_s, status, reason, stage_ms=ms)
+        _, _, track, meas = best
+        support, _ = _support(meas)
+        if track.colours is None and opts.colour is not None:
+            pose, _, _ = pose_from_angles(track.chart, track.state.mean[:N_ANGLES])
+            track.colours = self._learn_colours(frame_bgr, pose)
+        self._track = track
+        self._searches = 0
+        self._low_frames = 0
+        return self._result(
+            frame,
+            time_s,
+            "tracking",
+            f"found the arm ({support:.0%} agrees)",
+            track.chart,
+            track.state,
+            meas,
+            ms,
+        )
+
+    def _find(
+        self,
+        frame_bgr: NDArray[np.uint8],
+        time_s: float,
+        colours: tuple[LimbColours, LimbColours] | None,
+        bias: FloatArray,
+    ) -> list[_Found] | None:
+        """Poses found anywhere in the frame and refined: (contour points explained, hand's x,
+        track, measurements) each; None where the frame has no foreground."""
+        opts = self.options
+        assert self.background is not None
+        full = (0, 0, self.camera.width, self.camera.height)
         fg = classify(self.background, frame_bgr, roi=full)
         if int(fg.mask.sum()) < 50:
-            return FrameResult(frame, time_s, status, "no foreground in view")
+            return None
         if colours is not None:
             masks = [limb_mask(fg.ycc, fg.mask, c) for c in colours]
         elif opts.colour is not None:
@@ -249,13 +302,12 @@ class Tracker:
             max_flexion=opts.max_elbow_flexion,
             fore_both_sides=masks[1] is not masks[0],
         )
-        bias = old.state.mean[BIASES] if old is not None else np.zeros(2)
         candidates = [
             m
             for _score, pose in proposals[: opts.refine_proposals]
             for m in mirror_poses(self.camera, self.setup.arm, pose)
         ]
-        found: list[tuple[float, float, _Track, Measurements]] = []
+        found: list[_Found] = []
         for pose in candidates:
             refined = self._refine(pose, time_s, bias, colours, levels)
             if refined is None:
@@ -269,30 +321,7 @@ class Tracker:
             # (inside the torso) explains nothing, however well the rest agrees
             agree = support * judged
             found.append((agree, float(joints.hand[0]), _Track(chart, state, time_s, 0, colours), meas))
-        ms = {"search": (time.perf_counter() - t0) * 1e3}
-        if not found or max(f[0] for f in found) < opts.reacquire_points:
-            return FrameResult(frame, time_s, status, reason, stage_ms=ms)
-        # mirror images explain the image alike: among the poses that explain nearly as much as
-        # the best, take the one whose hand is farthest in front, where people use their hands
-        top = max(f[0] for f in found)
-        ties = [f for f in found if f[0] >= top - opts.tie_points]
-        _, _, track, meas = max(ties, key=lambda f: f[1])
-        support, _ = _support(meas)
-        if track.colours is None and opts.colour is not None:
-            pose, _, _ = pose_from_angles(track.chart, track.state.mean[:N_ANGLES])
-            track.colours = self._learn_colours(frame_bgr, pose)
-        self._track = track
-        self._searches = 0
-        return self._result(
-            frame,
-            time_s,
-            "tracking",
-            f"found the arm ({support:.0%} agrees)",
-            track.chart,
-            track.state,
-            meas,
-            ms,
-        )
+        return found
 
     def _fresh_track(
         self,
@@ -418,7 +447,35 @@ class Tracker:
         (support, judged), (up_support, up_judged), (fo_support, fo_judged) = _limb_support(
             meas, opts.measurement.points_per_edge
         )
-        reason = ""
+        # a track that keeps failing part of its contour is caught early: a fast move has
+        # taken the arm beyond the pyramid's reach, or the estimate sits on something else
+        self._since_redetect += 1
+        worst = min([support] + [s for s, n in ((up_support, up_judged), (fo_support, fo_judged)) if n >= 3])
+        low = opts.redetect_support is not None and worst < opts.redetect_support
+        self._low_frames = self._low_frames + 1 if low else 0
+        redetected = None
+        if (
+            low
+            and opts.acquire is not None
+            and not first
+            and self._low_frames >= opts.redetect_after
+            and self._since_redetect >= opts.redetect_every
+        ):
+            self._since_redetect = 0
+            t4 = time.perf_counter()
+            found = self._find(frame_bgr, time_s, track.colours, post.mean[BIASES])
+            stage_ms["search"] = (time.perf_counter() - t4) * 1e3
+            floor = max(support * judged + opts.tie_points, opts.reacquire_points)
+            redetected = _best_found(found or [], floor, opts.tie_points)
+        if redetected is not None:
+            chart, post, meas = redetected[2].chart, redetected[2].state, redetected[3]
+            (support, judged), (up_support, up_judged), (fo_support, fo_judged) = _limb_support(
+                meas, opts.measurement.points_per_edge
+            )
+            self._low_frames = 0
+            reason = f"found the arm again ({support:.0%} agrees)"
+        else:
+            reason = ""
         if judged < 4:
             track.bad_frames += 1
             reason = "no edge of the arm in view (the region is all foreground or all background)"
@@ -801,6 +858,21 @@ def _leave_out_ambiguous(
         informative=meas.informative & keep,
         valid=meas.valid & keep,
     )
+
+
+def _best_found(found: list[_Found], floor: float, tie_points: float) -> _Found | None:
+    """The found pose that explains the most contour points, if at least ``floor``.
+
+    Mirror images explain the image alike: among the poses within ``tie_points`` of the best,
+    the one whose hand is farthest in front, where people use their hands.
+    """
+    if not found:
+        return None
+    top = max(f[0] for f in found)
+    if top < floor:
+        return None
+    ties = [f for f in found if f[0] >= top - tie_points]
+    return max(ties, key=lambda f: f[1])
 
 
 def _roi(
