@@ -79,3 +79,15 @@ def test_a_tip_too_short_for_a_coarse_level_finds_none() -> None:
     # raised on an empty argmax once)
     level = blur_level(_mask(160, thumb=False), factor=8)
     assert search_tip(_geometry(WRIST + np.array([0.0, 5.0])), level) is None
+
+
+def test_a_foreshortened_prediction_still_finds_a_tip_within_the_hands_full_length() -> None:
+    # the prediction tilts the hand in depth: its tip 20 px from the wrist, the blob's end 60 px
+    geom = _geometry(WRIST + np.array([0.0, 20.0]))
+    level = blur_level(_mask(160, thumb=False))
+    # within 1.6 times the predicted length the rays run inside the hand to their end
+    assert search_tip(geom, level) is None
+    # the hand imaged square to the line of sight would be 55 px long: the rays reach 66 px
+    found = search_tip(geom, level, full_length_px=55.0)
+    assert found is not None
+    np.testing.assert_allclose(found, [80.0, 160.5], atol=1.5)

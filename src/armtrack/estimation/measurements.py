@@ -301,6 +301,8 @@ def search_tip(
     half_angle_deg: float = 30.0,
     rays: int = 9,
     max_stretch: float = 1.6,
+    full_length_px: float | None = None,
+    full_stretch: float = 1.2,
 ) -> FloatArray | None:
     """Find the hand tip in the mask: the farthest reach of the forearm's blob beyond the wrist.
 
@@ -308,6 +310,12 @@ def search_tip(
     along each, the mask's last fall through 0.5 within ``max_stretch`` times the predicted
     wrist-to-tip length marks the blob's end. The ray reaching farthest gives the tip. The hand
     may bend at the wrist, so the tip is sought over an angle, not only along the axis.
+
+    Where the prediction tilts the forearm in depth more than the arm does, its wrist-to-tip
+    image is short and the true tip lies beyond ``max_stretch`` times it: the rays then run
+    inside the hand to their end and find nothing. ``full_length_px``, the hand's length as it
+    would image at the wrist's depth square to the line of sight (the longest it can look,
+    perspective aside), lets the rays run to ``full_stretch`` times that instead.
 
     Returns
     -------
@@ -324,7 +332,10 @@ def search_tip(
     if not np.isfinite(length) or length < 4.0:
         return None
     step = max(1.0, level.sigma_px / 2.0)
-    dist = np.arange(0.3 * length, max_stretch * length, step)
+    far = max_stretch * length
+    if full_length_px is not None and np.isfinite(full_length_px):
+        far = max(far, full_stretch * full_length_px)
+    dist = np.arange(0.3 * length, far, step)
     if len(dist) < 2:  # a short tip on a coarse level: no profile to find an end in
         return None
     ang = np.radians(np.linspace(-half_angle_deg, half_angle_deg, rays))

@@ -636,7 +636,11 @@ class Tracker:
         weights = weights * point_weight[meas.contour_index]
         residual = meas.residual
         if search and opts.tip_search:
-            found = search_tip(geom, level_f)
+            # the rays may run as far as the hand can reach in the image, not only as far as
+            # the prediction's (perhaps foreshortened) hand does
+            z_wrist = float(self.camera.world_to_camera(geom.joints.wrist[None, :])[0, 2])
+            full = self.camera.fx * self.setup.arm.hand_length / z_wrist if z_wrist > 0.05 else None
+            found = search_tip(geom, level_f, full_length_px=full)
             if found is not None and np.isfinite(found).all():
                 # gate: a found tip the prediction cannot explain is something else's end
                 j_tip = geom.d_uv_d_angles[-1]

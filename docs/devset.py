@@ -1,0 +1,89 @@
+"""A wider development set: 40 synthetic sequences of 8 s, for comparing tracker changes.
+
+Run by hand (about 5 minutes per speed on 2 cores, most of it rendering):
+``.venv/bin/python docs/devset.py [--speed 1] [--option redetect_support=None]``.
+
+Reaches with seeds 0-19, the repeat protocol (10 s) with seeds 0-3, and the mocap clips of
+``../shared/data/mocap`` from three start times (0, 3 and 6 s into the clip; the 2.5 s
+wave-hello clip from 0 only). Outcomes of single sequences swing with small changes (a track
+that takes the mirrored branch once stays wrong for seconds), so compare means over the set.
+``--option name=value`` sets a ``TrackerOptions`` field (``sub.name=value`` a field of one of
+its parts, e.g. ``dynamics.accel_density=100``); the value is a Python literal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import multiprocessing as mp
+import statistics
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mocap"
+
+
+def sequences() -> list[tuple[str, dict[str, Any]]]:
+    out: list[tuple[str, dict[str, Any]]] = []
+    out += [(f"reach {s}", {"motion": "reach", "seed": s, "seconds": 8.0}) for s in range(20)]
+    out += [(f"repeat {s}", {"motion": "repeat", "seed": s, "seconds": 10.0}) for s in range(4)]
+    for seed, start in ((0, 0.0), (1, 6.0), (2, 3.0)):
+        for path in sorted(MOCAP.glob("*.bvh")):
+            if start > 0 and "wave_hello" in path.stem:
+                continue  # a 2.5 s clip
+            kwargs = {"motion": "mocap", "bvh": str(path), "seed": seed, "seconds": 8.0, "start_time": start}
+            out.append((f"{path.stem} from {start:g} s", kwargs))
+    return out
+
+
+def tracker_options(assignments: list[str]) -> Any:
+    from armtrack.tracking.tracker import TrackerOptions
+
+    options = TrackerOptions()
+    for item in assignments:
+        key, _, text = item.partition("=")
+        value = ast.literal_eval(text)
+        if "." in key:
+            part, name = key.split(".", 1)
+            options = replace(options, **{part: replace(getattr(options, part), **{name: value})})
+        else:
+            options = replace(options, **{key: value})
+    return options
+
+
+def run(job: tuple[str, dict[str, Any], float, list[str]]) -> tuple[str, dict[str, Any]]:
+    name, kwargs, speed, assignments = job
+    import cv2
+
+    cv2.setNumThreads(1)
+    from armtrack.eval.bench import score_track, track_sequence
+    from armtrack.synth.sequence import SynthOptions, make_sequence
+
+    seq = make_sequence(SynthOptions(speed=speed, **kwargs))
+    tracked = track_sequence(seq, tracker_options(assignments))
+    return name, score_track(seq, tracked.results).to_dict()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--speed", type=float, default=1 / 3, help="motion speed factor (1 = natural)")
+    ap.add_argument("--option", action="append", default=[], help="a TrackerOptions field, name=value")
+    args = ap.parse_args()
+    tracker_options(args.option)  # a bad option fails here, not in every worker
+    with mp.Pool(2) as pool:
+        results = pool.map(run, [(n, k, args.speed, args.option) for n, k in sequences()])
+    for name, d in results:
+        share, rms_cm = float(d["tracked_share"]), 100 * float(d["hand_rms_m"])
+        print(f"{name:44s} tracked {share:6.1%}  hand RMS {rms_cm:5.1f} cm")
+    shares = [float(d["tracked_share"]) for _, d in results]
+    no_loss = sum(d["time_to_first_loss_s"] is None for _, d in results)
+    rms = statistics.median(float(d["hand_rms_m"]) for _, d in results)
+    print(
+        f"\nmean tracked share {statistics.mean(shares):.1%} over {len(results)} sequences at speed "
+        f"{args.speed:.2f}; no loss in {no_loss}; median hand RMS {100 * rms:.1f} cm"
+    )
+
+
+if __name__ == "__main__":
+    main()
