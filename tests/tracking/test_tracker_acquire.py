@@ -96,8 +96,9 @@ def test_tip_poses_beyond_reach_point_at_the_ray() -> None:
 
 def test_a_track_that_keeps_failing_is_searched_for_before_it_is_lost() -> None:
     # the arm jumps to another pose (a cut): the old estimate explains little of the image
-    seq = make_sequence(SynthOptions(motion="reach", seconds=3.5, speed=1.0 / 3.0, seed=5, cut_at=2.3))
-    cut = seq.setup.background_frames + int(round((1.0 + 2.3) * seq.setup.camera.fps))  # after the hold
+    cut_s = 2.3
+    seq = make_sequence(SynthOptions(motion="reach", seconds=3.5, speed=1.0 / 3.0, seed=5, cut_at=cut_s))
+    cut = seq.motion_start_frame + int(round(cut_s * seq.opts.fps))
 
     def frames_to_recover(options: TrackerOptions) -> int:
         run = track_sequence(seq, options)
@@ -105,10 +106,16 @@ def test_a_track_that_keeps_failing_is_searched_for_before_it_is_lost() -> None:
             np.inf if r.hand_world is None else float(np.linalg.norm(r.hand_world - seq.truth.hand[i]))
             for i, r in enumerate(run.results)
         ]
-        assert max(err[seq.setup.background_frames : cut - 1]) < 0.07  # tracked up to the cut
-        return next(i - cut for i in range(cut, len(err) - 5) if max(err[i : i + 5]) < 0.10)
+        before = slice(seq.setup.background_frames, cut - 1)
+        assert max(err[before]) < 0.07  # tracked up to the cut
+        # and no search ran while the outline agreed
+        assert not any("search" in r.stage_ms for r in run.results[before])
+        back = [i - cut for i in range(cut, len(err) - 5) if max(err[i : i + 5]) < 0.10]
+        assert back, "the arm was not found again"
+        return back[0]
 
-    # measured: 1 frame with the search while tracking, 6 when it waits for the loss
+    # measured: 1 frame with the search while tracking; 6 when it waits for the loss, which
+    # is declared after lose_frames (6) bad frames
     early = frames_to_recover(TrackerOptions())
     late = frames_to_recover(TrackerOptions(redetect_support=None))
     assert early <= 3

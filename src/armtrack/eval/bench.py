@@ -231,7 +231,11 @@ class BenchOptions:
 
 @dataclass(frozen=True)
 class BenchResult:
-    """The timing of the tracker's per-frame path (milliseconds, frames per second)."""
+    """The timing of the tracker's per-frame path (milliseconds, frames per second).
+
+    ``stage_ms`` holds each stage's mean over all timed frames, counting 0 for a frame without
+    it (the search runs only while the arm is lost or the outline agrees poorly).
+    """
 
     fps: float
     frame_ms_mean: float
@@ -351,7 +355,9 @@ def measure(
     keys: list[str] = []
     for r in timed_results:
         keys += [k for k in r.stage_ms if k not in keys]
-    stage_ms = {k: float(np.mean([r.stage_ms[k] for r in timed_results if k in r.stage_ms])) for k in keys}
+    # per timed frame, 0 where a frame had no such stage (a search runs on few frames), so that the
+    # stages add up to no more than the frame's mean
+    stage_ms = {k: float(np.mean([r.stage_ms.get(k, 0.0) for r in timed_results])) for k in keys}
     total_s = float(np.sum(frame_s[timed]))
     return BenchResult(
         fps=len(ms) / total_s if total_s > 0 else float("nan"),

@@ -91,8 +91,8 @@ class TrackerOptions:
     dynamics: Dynamics = field(default_factory=Dynamics)
     levels: tuple[int, ...] = (4, 2, 1)
     robust_scale: float = 2.5
-    #: Global search for the arm when there is no start pose or the track is lost (None: never,
-    #: as in the paper).
+    #: Global search for the arm when there is no start pose, when the track is lost, and while
+    #: the outline agrees poorly (``redetect_support``) (None: never, as in the paper).
     acquire: AcquireOptions | None = field(default_factory=AcquireOptions)
     #: Search on every n-th frame while lost (a search costs tens of milliseconds).
     search_every: int = 3
@@ -256,6 +256,7 @@ class Tracker:
         self._track = track
         self._searches = 0
         self._low_frames = 0
+        self._since_redetect = 0
         return self._result(
             frame,
             time_s,
@@ -465,8 +466,9 @@ class Tracker:
             t4 = time.perf_counter()
             found = self._find(frame_bgr, time_s, track.colours, post.mean[BIASES])
             stage_ms["search"] = (time.perf_counter() - t4) * 1e3
+            # a replacement must explain clearly more than the estimate, mirror-image ties included
             floor = max(support * judged + opts.tie_points, opts.reacquire_points)
-            redetected = _best_found(found or [], floor, opts.tie_points)
+            redetected = _best_found([f for f in found or [] if f[0] >= floor], floor, opts.tie_points)
         if redetected is not None:
             chart, post, meas = redetected[2].chart, redetected[2].state, redetected[3]
             (support, judged), (up_support, up_judged), (fo_support, fo_judged) = _limb_support(
