@@ -1,0 +1,49 @@
+"""Issue-4 recovery: how soon the tracker finds the arm again after a cut or after it leaves.
+
+Run by hand (about a minute on 2 cores): ``.venv/bin/python docs/recovery.py [--speed 1]``.
+Reaches with seeds 0-2, 8 s each; at 3 s into the motion the arm either jumps to another pose
+(``cut_at``, back to the reach later) or leaves the view for a second (``leave_at``). Prints, per
+sequence, the frames tracked, the loss episodes (runs of frames with the hand 10 cm or more
+off), the longest time from a loss to the next tracked frame, and whether the track ends lost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+
+
+def run(job: tuple[str, int, float]) -> tuple[tuple[str, int, float], dict[str, object]]:
+    kind, seed, speed = job
+    import cv2
+
+    cv2.setNumThreads(1)
+    from armtrack.eval.bench import score_track, track_sequence
+    from armtrack.synth.sequence import SynthOptions, make_sequence
+
+    event = {"cut_at": 3.0} if kind == "cut" else {"leave_at": 3.0}
+    seq = make_sequence(
+        SynthOptions(motion="reach", seconds=8.0, speed=speed, seed=seed, **event)  # type: ignore[arg-type]
+    )
+    return job, score_track(seq, track_sequence(seq).results).to_dict()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--speed", type=float, default=1.0, help="motion speed factor (1 = natural)")
+    args = ap.parse_args()
+    jobs = [(kind, seed, args.speed) for kind in ("cut", "leave") for seed in (0, 1, 2)]
+    with mp.Pool(2) as pool:
+        results = pool.map(run, jobs)
+    print("| event | seed | tracked | loss episodes | longest recovery (s) | lost at the end |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for (kind, seed, _), d in results:
+        longest = d["longest_recovery_s"]
+        share = float(d["tracked_share"])  # type: ignore[arg-type]
+        recovery = "-" if longest is None else f"{float(longest):.2f}"  # type: ignore[arg-type]
+        end = "yes" if d["lost_at_end"] else "no"
+        print(f"| {kind} | {seed} | {share:.0%} | {d['loss_episodes']} | {recovery} | {end} |")
+
+
+if __name__ == "__main__":
+    main()
