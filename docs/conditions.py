@@ -14,12 +14,13 @@ import multiprocessing as mp
 import statistics
 from pathlib import Path
 
+from armtrack.eval.bench import limit_threads, score_synthetic
+from armtrack.synth.sequence import SynthOptions
+
 MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mocap"
 
-SEQUENCES: list[dict[str, object]] = [
-    *[{"motion": "reach", "seed": s} for s in (0, 1, 2)],
-    {"motion": "mocap", "bvh": str(MOCAP / "cmu_141_16_wave_hello.bvh")},
-]
+SEQUENCES: list[dict[str, object]] = [{"motion": "reach", "seed": s} for s in (0, 1, 2)]
+SEQUENCES.append({"motion": "mocap", "bvh": str(MOCAP / "cmu_141_16_wave_hello.bvh")})
 
 #: (condition, SynthOptions keyword arguments)
 CONDITIONS: list[tuple[str, dict[str, object]]] = [
@@ -38,16 +39,9 @@ CONDITIONS: list[tuple[str, dict[str, object]]] = [
 
 def run(job: tuple[int, int, float]) -> tuple[int, int, dict[str, object]]:
     ci, si, speed = job
-    import cv2
-
-    cv2.setNumThreads(1)
-    from armtrack.eval.bench import score_track, track_sequence
-    from armtrack.synth.sequence import SynthOptions, make_sequence
-
     kwargs = {**SEQUENCES[si], **CONDITIONS[ci][1]}
-    seq = make_sequence(SynthOptions(speed=speed, seconds=10.0, **kwargs))  # type: ignore[arg-type]
-    tracked = track_sequence(seq)
-    return ci, si, score_track(seq, tracked.results).to_dict()
+    options = SynthOptions(speed=speed, seconds=10.0, **kwargs)  # type: ignore[arg-type]
+    return ci, si, score_synthetic(options).to_dict()
 
 
 def main() -> None:
@@ -56,7 +50,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="print the per-sequence figures as JSON")
     args = ap.parse_args()
     jobs = [(ci, si, args.speed) for ci in range(len(CONDITIONS)) for si in range(len(SEQUENCES))]
-    with mp.Pool(2) as pool:
+    with mp.Pool(2, initializer=limit_threads) as pool:
         results = pool.map(run, jobs)
     if args.json:
         rows = [{"condition": CONDITIONS[c][0], "sequence": s, **d} for c, s, d in results]

@@ -21,6 +21,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from armtrack.eval.bench import limit_threads, score_synthetic
+from armtrack.synth.sequence import SynthOptions
+
 MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mocap"
 
 
@@ -54,15 +57,7 @@ def tracker_options(assignments: list[str]) -> Any:
 
 def run(job: tuple[str, dict[str, Any], float, list[str]]) -> tuple[str, dict[str, Any]]:
     name, kwargs, speed, assignments = job
-    import cv2
-
-    cv2.setNumThreads(1)
-    from armtrack.eval.bench import score_track, track_sequence
-    from armtrack.synth.sequence import SynthOptions, make_sequence
-
-    seq = make_sequence(SynthOptions(speed=speed, **kwargs))
-    tracked = track_sequence(seq, tracker_options(assignments))
-    return name, score_track(seq, tracked.results).to_dict()
+    return name, score_synthetic(SynthOptions(speed=speed, **kwargs), tracker_options(assignments)).to_dict()
 
 
 def main() -> None:
@@ -71,7 +66,7 @@ def main() -> None:
     ap.add_argument("--option", action="append", default=[], help="a TrackerOptions field, name=value")
     args = ap.parse_args()
     tracker_options(args.option)  # a bad option fails here, not in every worker
-    with mp.Pool(2) as pool:
+    with mp.Pool(2, initializer=limit_threads) as pool:
         results = pool.map(run, [(n, k, args.speed, args.option) for n, k in sequences()])
     for name, d in results:
         share, rms_cm = float(d["tracked_share"]), 100 * float(d["hand_rms_m"])

@@ -11,6 +11,9 @@ import json
 import multiprocessing as mp
 from pathlib import Path
 
+from armtrack.eval.bench import limit_threads, score_synthetic
+from armtrack.synth.sequence import SynthOptions
+
 MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mocap"
 
 #: (name, SynthOptions keyword arguments)
@@ -35,15 +38,7 @@ SEQUENCES = [
 
 def run(job: tuple[str, dict[str, object], float]) -> tuple[str, dict[str, object]]:
     name, kwargs, speed = job
-    import cv2
-
-    cv2.setNumThreads(1)
-    from armtrack.eval.bench import score_track, track_sequence
-    from armtrack.synth.sequence import SynthOptions, make_sequence
-
-    seq = make_sequence(SynthOptions(speed=speed, **kwargs))  # type: ignore[arg-type]
-    tracked = track_sequence(seq)
-    return name, score_track(seq, tracked.results).to_dict()
+    return name, score_synthetic(SynthOptions(speed=speed, **kwargs)).to_dict()  # type: ignore[arg-type]
 
 
 def main() -> None:
@@ -51,7 +46,7 @@ def main() -> None:
     ap.add_argument("--speed", type=float, default=1 / 3, help="motion speed factor (1 = natural)")
     ap.add_argument("--json", action="store_true", help="print the per-sequence figures as JSON")
     args = ap.parse_args()
-    with mp.Pool(2) as pool:
+    with mp.Pool(2, initializer=limit_threads) as pool:
         results = pool.map(run, [(n, k, args.speed) for n, k in SEQUENCES])
     if args.json:
         print(json.dumps(dict(results), indent=1))

@@ -12,20 +12,15 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 
+from armtrack.eval.bench import limit_threads, score_synthetic
+from armtrack.synth.sequence import SynthOptions
+
 
 def run(job: tuple[str, int, float]) -> tuple[tuple[str, int, float], dict[str, object]]:
     kind, seed, speed = job
-    import cv2
-
-    cv2.setNumThreads(1)
-    from armtrack.eval.bench import score_track, track_sequence
-    from armtrack.synth.sequence import SynthOptions, make_sequence
-
     event = {"cut_at": 3.0} if kind == "cut" else {"leave_at": 3.0}
-    seq = make_sequence(
-        SynthOptions(motion="reach", seconds=8.0, speed=speed, seed=seed, **event)  # type: ignore[arg-type]
-    )
-    return job, score_track(seq, track_sequence(seq).results).to_dict()
+    options = SynthOptions(motion="reach", seconds=8.0, speed=speed, seed=seed, **event)  # type: ignore[arg-type]
+    return job, score_synthetic(options).to_dict()
 
 
 def main() -> None:
@@ -33,7 +28,7 @@ def main() -> None:
     ap.add_argument("--speed", type=float, default=1.0, help="motion speed factor (1 = natural)")
     args = ap.parse_args()
     jobs = [(kind, seed, args.speed) for kind in ("cut", "leave") for seed in (0, 1, 2)]
-    with mp.Pool(2) as pool:
+    with mp.Pool(2, initializer=limit_threads) as pool:
         results = pool.map(run, jobs)
     print("| event | seed | tracked | loss episodes | longest recovery (s) | lost at the end |")
     print("| --- | --- | --- | --- | --- | --- |")

@@ -114,6 +114,13 @@ def track_sequence(
     return TrackRun(results, frame_s, render_s)
 
 
+def score_synthetic(options: SynthOptions, tracker_options: TrackerOptions | None = None) -> Evaluation:
+    """Render the sequence ``options`` describe, track it and score it (:func:`track_sequence`,
+    :func:`score_track`)."""
+    seq = make_sequence(options)
+    return score_track(seq, track_sequence(seq, tracker_options).results)
+
+
 def write_track(path: str | Path, results: Iterable[FrameResult], *, first_frame: int = 0) -> Path:
     """Write the track CSV of FORMATS.md from the results of frames ``first_frame`` on."""
     path = Path(path)

@@ -149,23 +149,20 @@ def sweep_jobs(
 
 def run_job(job: SweepJob, tracker_options: TrackerOptions | None = None) -> SeqResult:
     """Render, track and score one sequence."""
-    from armtrack.eval.bench import score_track, track_sequence
-    from armtrack.synth.sequence import SynthOptions, make_sequence
+    from armtrack.eval.bench import score_synthetic
+    from armtrack.synth.sequence import SynthOptions
 
     t0 = time.perf_counter()
-    seq = make_sequence(
-        SynthOptions(
-            motion=job.motion,
-            speed=job.speed,
-            seconds=job.seconds,
-            seed=job.seed,
-            bvh=job.bvh,
-            width=job.width,
-            height=job.height,
-        )
+    options = SynthOptions(
+        motion=job.motion,
+        speed=job.speed,
+        seconds=job.seconds,
+        seed=job.seed,
+        bvh=job.bvh,
+        width=job.width,
+        height=job.height,
     )
-    run = track_sequence(seq, tracker_options)
-    ev = score_track(seq, run.results)
+    ev = score_synthetic(options, tracker_options)
     return SeqResult(
         name=job.name,
         speed=job.speed,
