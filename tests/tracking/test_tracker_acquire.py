@@ -99,9 +99,10 @@ def test_a_track_that_keeps_failing_is_searched_for_before_it_is_lost() -> None:
     cut_s = 2.3
     seq = make_sequence(SynthOptions(motion="reach", seconds=3.5, speed=1.0 / 3.0, seed=5, cut_at=cut_s))
     cut = seq.motion_start_frame + int(round(cut_s * seq.opts.fps))
+    images = [seq.render(i) for i in range(len(seq))]  # rendered once for both runs
 
     def frames_to_recover(options: TrackerOptions) -> int:
-        run = track_sequence(seq, options)
+        run = track_sequence(seq, options, images=images)
         err = [
             np.inf if r.hand_world is None else float(np.linalg.norm(r.hand_world - seq.truth.hand[i]))
             for i, r in enumerate(run.results)
