@@ -91,3 +91,18 @@ def test_a_foreshortened_prediction_still_finds_a_tip_within_the_hands_full_leng
     found = search_tip(geom, level, full_length_px=55.0)
     assert found is not None
     np.testing.assert_allclose(found, [80.0, 160.5], atol=1.5)
+
+
+def test_a_hand_running_into_the_body_of_its_colour_has_no_tip_in_view() -> None:
+    # the hand ends at row 160, but from row 140 on it lies over the body where the body has
+    # the forearm's colours (the other hand, the face): the hand cannot be told from it there
+    level = blur_level(_mask(160, thumb=False))
+    assert search_tip(_geometry(), level) is not None
+    body = np.zeros((H, W), np.uint8)
+    cv2.rectangle(body, (60, 140), (100, 175), 1, thickness=-1)
+    assert search_tip(_geometry(), level, body=blur_level(body)) is None
+    # body elsewhere does not matter
+    far: np.ndarray = np.zeros((H, W), np.uint8)
+    cv2.rectangle(far, (120, 20), (150, 60), 1, thickness=-1)
+    found = search_tip(_geometry(), level, body=blur_level(far))
+    assert found is not None and abs(found[1] - 160.5) < 1.5

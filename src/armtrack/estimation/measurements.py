@@ -303,6 +303,7 @@ def search_tip(
     max_stretch: float = 1.6,
     full_length_px: float | None = None,
     full_stretch: float = 1.2,
+    body: BlurLevel | None = None,
 ) -> FloatArray | None:
     """Find the hand tip in the mask: the farthest reach of the forearm's blob beyond the wrist.
 
@@ -316,6 +317,10 @@ def search_tip(
     inside the hand to their end and find nothing. ``full_length_px``, the hand's length as it
     would image at the wrist's depth square to the line of sight (the longest it can look,
     perspective aside), lets the rays run to ``full_stretch`` times that instead.
+
+    ``body``, the blurred mask of the rest of the body where it has the forearm's colours (the
+    other hand, the face), is not seen: a ray that runs into it has no end in view, as one that
+    leaves the image, since the hand cannot be told from it there.
 
     Returns
     -------
@@ -331,18 +336,79 @@ def search_tip(
     length = float(np.hypot(*(tip - wrist)))
     if not np.isfinite(length) or length < 4.0:
         return None
-    step = max(1.0, level.sigma_px / 2.0)
     far = max_stretch * length
     if full_length_px is not None and np.isfinite(full_length_px):
         far = max(far, full_stretch * full_length_px)
-    dist = np.arange(0.3 * length, far, step)
-    if len(dist) < 2:  # a short tip on a coarse level: no profile to find an end in
-        return None
     ang = np.radians(np.linspace(-half_angle_deg, half_angle_deg, rays))
     c, s = np.cos(ang), np.sin(ang)
     dirs = np.stack([c * axis[0] - s * axis[1], s * axis[0] + c * axis[1]], axis=1)  # (R, 2)
-    pts = wrist[None, None, :] + dist[None, :, None] * dirs[:, None, :]
+    return blob_end(level, wrist, dirs, 0.3 * length, far, body=body)
+
+
+def search_tip_around(
+    level: BlurLevel,
+    elbow_uv_px: FloatArray,
+    upper_axis_px: FloatArray,
+    *,
+    start_px: float,
+    reach_px: float,
+    rays: int = 32,
+    clear_deg: float = 40.0,
+    body: BlurLevel | None = None,
+) -> FloatArray | None:
+    """Find the hand tip where the predicted forearm is seen nearly end-on: the farthest reach
+    of the forearm's blob from the elbow's image point, in any direction but back along the
+    upper arm.
+
+    A forearm foreshortened in the prediction has no image axis to search along: where the arm
+    is in fact across the line of sight, its blob runs on from the elbow in a direction the
+    prediction does not know (the prediction sits inside the blob, where the flat mask pulls it
+    nowhere).
+
+    Parameters
+    ----------
+    elbow_uv_px : (2,) array
+    upper_axis_px : (2,) array
+        Unit image direction from the elbow toward the shoulder; rays within ``clear_deg`` of
+        it are not cast (the upper arm's own blob, where it has the forearm's colours).
+    start_px, reach_px : float
+        The rays run from this far from the elbow (about the forearm's image radius: the elbow
+        itself may lie on the sleeve's edge) to this far (the forearm and hand's image length
+        square to the line of sight, with a margin).
+    body : BlurLevel or None
+        As for :func:`search_tip`.
+    """
+    if not (np.isfinite(elbow_uv_px).all() and np.isfinite(upper_axis_px).all()) or reach_px <= start_px:
+        return None
+    ang = np.arange(rays) * (2.0 * np.pi / rays)
+    dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    if clear_deg > 0:
+        dirs = dirs[dirs @ upper_axis_px < np.cos(np.radians(clear_deg))]
+    return blob_end(level, elbow_uv_px, dirs, start_px, reach_px, body=body)
+
+
+def blob_end(
+    level: BlurLevel,
+    origin_px: FloatArray,
+    dirs: FloatArray,
+    start_px: float,
+    far_px: float,
+    *,
+    body: BlurLevel | None = None,
+) -> FloatArray | None:
+    """The farthest end of the blob that holds ``origin_px``, along rays ``dirs`` (R, 2) from
+    ``start_px`` to ``far_px``; None where no ray ends within reach or one runs on farther.
+    Samples out of the image, or on ``body`` (blurred above 0.25), are not seen."""
+    step = max(1.0, level.sigma_px / 2.0)
+    dist = np.arange(start_px, far_px, step)
+    if len(dist) < 2 or len(dirs) == 0:  # a short tip on a coarse level: no profile to find an end in
+        return None
+    rays = len(dirs)
+    pts = origin_px[None, None, :] + dist[None, :, None] * dirs[:, None, :]
     value, _, ok = sample(level, pts.reshape(-1, 2))
+    if body is not None:
+        on_body, _, _ = sample(body, pts.reshape(-1, 2))
+        ok = ok & (on_body <= 0.25)
     prof = np.where(ok, value, np.nan).reshape(rays, len(dist))
     seen = ~np.isnan(prof)
     inside = prof >= 0.5
@@ -383,7 +449,7 @@ def search_tip(
     d = dist[k] + frac * step
     if d >= dist[-1] - step:
         return None  # no end within reach
-    result: FloatArray = wrist + d * dirs[best]
+    result: FloatArray = origin_px + d * dirs[best]
     return result
 
 

@@ -38,11 +38,13 @@ from armtrack.estimation.measurements import (
     measure,
     outline_polylines,
     search_tip,
+    search_tip_around,
     tip_beyond_view,
 )
 from armtrack.geometry.arm import (
     ArmChart,
     ArmPose,
+    ArmShape,
     joint_angles,
     joint_positions,
     joint_positions_with_jacobian,
@@ -126,6 +128,10 @@ class TrackerOptions:
     #: Search the forearm's blob for the hand tip, which the samples see only near the
     #: predicted tip.
     tip_search: bool = True
+    #: Where the predicted forearm and hand image shorter than this share of their length square
+    #: to the line of sight (seen nearly end-on, their image axis unknown), the tip is sought
+    #: around the elbow in every direction instead (None: along the predicted axis only).
+    end_on_ratio: float | None = 0.5
     #: Standard deviation of a searched tip, pixels.
     search_sigma_px: float = 4.0
     #: Chi-square gate (2 degrees of freedom) of a searched tip against the prediction.
@@ -410,11 +416,12 @@ class Tracker:
             self.camera, self.setup.arm, track.chart, prior.mean[:N_ANGLES], opts.measurement
         )
         t1 = time.perf_counter()
-        wide = _roi(geom, self.camera, max(opts.levels), opts)
+        end_on = _end_on(geom, self.camera, self.setup.arm, opts)
+        wide = _roi(geom, self.camera, max(opts.levels), opts, end_on)
         if wide is None:
             return self._lose(frame, time_s, track, prior, "the predicted arm left the image", {})
         # the fine level alone needs only a narrow margin; the pyramid, when it is needed, a wide one
-        fine = _roi(geom, self.camera, min(opts.levels), opts) or wide
+        fine = _roi(geom, self.camera, min(opts.levels), opts, end_on) or wide
         # auto exposure drifts slowly: the gain is re-estimated every few frames
         reuse = self._gain is not None and self._frames_since_gain < opts.gain_every
         gain = self._gain if reuse else None
@@ -638,11 +645,38 @@ class Tracker:
         weights = weights * point_weight[meas.contour_index]
         residual = meas.residual
         if search and opts.tip_search:
-            # the rays may run as far as the hand can reach in the image, not only as far as
-            # the prediction's (perhaps foreshortened) hand does
-            z_wrist = float(self.camera.world_to_camera(geom.joints.wrist[None, :])[0, 2])
-            full = self.camera.fx * self.setup.arm.hand_length / z_wrist if z_wrist > 0.05 else None
-            found = search_tip(geom, level_f, full_length_px=full)
+            # where the forearm is predicted end-on, around the elbow; otherwise along the
+            # predicted forearm, the rays running as far as the hand can reach in the image, not
+            # only as far as the prediction's (perhaps foreshortened) hand does
+            end_on = _end_on(geom, self.camera, self.setup.arm, opts)
+            # the rest of the body where it has the forearm's colours: no tip can be told there
+            amb = self._body.get(levels.factor(level)) if self._body is not None else None
+            body = amb.limbs[1][0] if amb is not None and amb.limbs[1] is not None else None
+            around = None
+            if end_on is not None:
+                around = search_tip_around(
+                    level_f,
+                    end_on.elbow_uv_px,
+                    end_on.toward_shoulder,
+                    start_px=end_on.start_px,
+                    reach_px=end_on.reach_px,
+                    body=body,
+                )
+                # an end that a hand bent at the predicted wrist reaches is no sign of the forearm
+                # lying elsewhere: a forearm pointing at the camera with its hand raised
+                if around is not None and float(np.hypot(*(around - end_on.elbow_uv_px))) <= end_on.beyond_px:
+                    around = None
+            if around is not None and not geom.valid[-1]:
+                # the predicted tip is hidden (the forearm points at the camera): nothing to
+                # measure the end against, only the forearms that reach it to try (``reanchor``)
+                found = None
+                self._gated_tip = around
+            elif around is not None:
+                found = around  # gated below like any tip: beyond it, the forearms are tried
+            else:
+                z_wrist = float(self.camera.world_to_camera(geom.joints.wrist[None, :])[0, 2])
+                full = self.camera.fx * self.setup.arm.hand_length / z_wrist if z_wrist > 0.05 else None
+                found = search_tip(geom, level_f, full_length_px=full, body=body)
             if found is not None and np.isfinite(found).all():
                 # gate: a found tip the prediction cannot explain is something else's end
                 j_tip = geom.d_uv_d_angles[-1]
@@ -881,15 +915,67 @@ def _best_found(found: list[_Found], floor: float, tie_points: float) -> _Found 
     return max(ties, key=lambda f: f[1])
 
 
+@dataclass(frozen=True)
+class _EndOn:
+    """What the hand-tip search around the elbow needs, where the predicted forearm is seen
+    nearly end-on (pixels): the elbow's image point, the unit image direction toward the
+    shoulder, how far from the elbow the rays start and end, and how far the blob must reach
+    to be more than the predicted forearm with its hand bent any way at the wrist."""
+
+    elbow_uv_px: FloatArray
+    toward_shoulder: FloatArray
+    start_px: float
+    reach_px: float
+    beyond_px: float
+
+
+def _end_on(geom: ContourGeometry, camera: Camera, shape: ArmShape, opts: TrackerOptions) -> _EndOn | None:
+    """The search around the elbow where the predicted forearm and hand image shorter than
+    ``end_on_ratio`` of their length square to the line of sight; otherwise None."""
+    if opts.end_on_ratio is None or not opts.tip_search:
+        return None
+    joints = geom.joints
+    # the predicted tip's own contour point is hidden where the forearm points at the camera
+    at = np.array([joints.shoulder, joints.elbow, joints.wrist, joints.hand])
+    z = camera.world_to_camera(at)[:, 2]
+    if z.min() <= 0.05:
+        return None
+    uv, _ = camera.project(at)
+    if not np.isfinite(uv).all():
+        return None
+    elbow = uv[1]
+    square = camera.fx * shape.hand_reach / float(z[1])
+    if float(np.hypot(*(uv[3] - elbow))) >= opts.end_on_ratio * square:
+        return None
+    toward_shoulder = uv[0] - elbow
+    norm = float(np.hypot(*toward_shoulder))
+    if norm < 1e-6:
+        return None
+    return _EndOn(
+        elbow_uv_px=elbow,
+        toward_shoulder=toward_shoulder / norm,
+        start_px=camera.fx * shape.forearm_diameter[0] / 2.0 / float(z[1]),
+        reach_px=1.2 * square,
+        beyond_px=float(np.hypot(*(uv[2] - elbow))) + camera.fx * shape.hand_length / float(z[2]),
+    )
+
+
 def _roi(
-    geom: ContourGeometry, camera: Camera, coarsest: int, opts: TrackerOptions
+    geom: ContourGeometry,
+    camera: Camera,
+    coarsest: int,
+    opts: TrackerOptions,
+    end_on: _EndOn | None = None,
 ) -> tuple[int, int, int, int] | None:
-    """Pixel rectangle (x0, y0, x1, y1) holding every sample of every level, sides multiples of
-    the coarsest factor; None when the predicted arm is not in the image."""
+    """Pixel rectangle (x0, y0, x1, y1) holding every sample of every level (and the reach of
+    the search around the elbow, ``end_on``), sides multiples of the coarsest factor; None when
+    the predicted arm is not in the image."""
 
     pts = geom.uv_px[geom.valid]
     if len(pts) == 0:
         return None
+    if end_on is not None:
+        pts = np.vstack([pts, end_on.elbow_uv_px - end_on.reach_px, end_on.elbow_uv_px + end_on.reach_px])
     if geom.valid[-1] and opts.tip_search:
         # the hand-tip search looks beyond the predicted tip
         reach = geom.wrist_uv_px + 1.6 * (geom.uv_px[-1] - geom.wrist_uv_px)
