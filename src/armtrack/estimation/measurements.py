@@ -348,7 +348,7 @@ def search_tip(
 def search_tip_around(
     level: BlurLevel,
     elbow_uv_px: FloatArray,
-    upper_axis_px: FloatArray,
+    toward_shoulder: FloatArray,
     *,
     start_px: float,
     reach_px: float,
@@ -367,23 +367,34 @@ def search_tip_around(
 
     Parameters
     ----------
+    level : BlurLevel
+        The forearm's blurred mask.
     elbow_uv_px : (2,) array
-    upper_axis_px : (2,) array
-        Unit image direction from the elbow toward the shoulder; rays within ``clear_deg`` of
-        it are not cast (the upper arm's own blob, where it has the forearm's colours).
+        The elbow's image point, pixels.
+    toward_shoulder : (2,) array
+        Unit image direction from the elbow toward the shoulder; rays within ``clear_deg``
+        degrees of it are not cast (the upper arm's own blob, where it has the forearm's
+        colours).
     start_px, reach_px : float
         The rays run from this far from the elbow (about the forearm's image radius: the elbow
         itself may lie on the sleeve's edge) to this far (the forearm and hand's image length
         square to the line of sight, with a margin).
+    rays : int
+        How many directions around the full turn, before those toward the shoulder are left out.
     body : BlurLevel or None
         As for :func:`search_tip`.
+
+    Returns
+    -------
+    (2,) array or None
+        The blob's farthest end in pixels, or None (see :func:`blob_end`).
     """
-    if not (np.isfinite(elbow_uv_px).all() and np.isfinite(upper_axis_px).all()) or reach_px <= start_px:
+    if not (np.isfinite(elbow_uv_px).all() and np.isfinite(toward_shoulder).all()) or reach_px <= start_px:
         return None
     ang = np.arange(rays) * (2.0 * np.pi / rays)
     dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
     if clear_deg > 0:
-        dirs = dirs[dirs @ upper_axis_px < np.cos(np.radians(clear_deg))]
+        dirs = dirs[dirs @ toward_shoulder < np.cos(np.radians(clear_deg))]
     return blob_end(level, elbow_uv_px, dirs, start_px, reach_px, body=body)
 
 
@@ -396,9 +407,32 @@ def blob_end(
     *,
     body: BlurLevel | None = None,
 ) -> FloatArray | None:
-    """The farthest end of the blob that holds ``origin_px``, along rays ``dirs`` (R, 2) from
-    ``start_px`` to ``far_px``; None where no ray ends within reach or one runs on farther.
-    Samples out of the image, or on ``body`` (blurred above 0.25), are not seen."""
+    """The farthest end of the blob that holds ``origin_px``, along rays from it.
+
+    Along each ray the blob's end is the mask's last fall through 0.5 onto a seen sample, where
+    the ray starts inside the blob and stays mostly inside up to that fall. Samples out of the
+    image, or on ``body`` (blurred above 0.25), are not seen.
+
+    Parameters
+    ----------
+    level : BlurLevel
+        The blurred mask.
+    origin_px : (2,) array
+        Where the rays leave from, pixels.
+    dirs : (R, 2) array
+        Unit image directions of the rays.
+    start_px, far_px : float
+        The stretch of each ray that is sampled, pixels from ``origin_px``.
+    body : BlurLevel or None
+        Where the blob cannot be told from the rest of the body.
+
+    Returns
+    -------
+    (2,) array or None
+        The farthest end in pixels; None where no ray ends within reach, or where a ray still
+        inside the blob where it stops being seen runs on farther than that end (the blob goes
+        on out of view: the end found is its side).
+    """
     step = max(1.0, level.sigma_px / 2.0)
     dist = np.arange(start_px, far_px, step)
     if len(dist) < 2 or len(dirs) == 0:  # a short tip on a coarse level: no profile to find an end in

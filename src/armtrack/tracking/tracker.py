@@ -130,7 +130,9 @@ class TrackerOptions:
     tip_search: bool = True
     #: Where the predicted forearm and hand image shorter than this share of their length square
     #: to the line of sight (seen nearly end-on, their image axis unknown), the tip is sought
-    #: around the elbow in every direction instead (None: along the predicted axis only).
+    #: first around the elbow in every direction; where that finds no end farther than the
+    #: predicted hand could reach bent at the wrist, along the predicted axis as elsewhere
+    #: (None: along the predicted axis only).
     end_on_ratio: float | None = 0.5
     #: Standard deviation of a searched tip, pixels.
     search_sigma_px: float = 4.0
@@ -628,6 +630,8 @@ class Tracker:
         amb = self._body.get(levels.factor(level)) if self._body is not None else None
         if amb is not None:
             meas = _leave_out_ambiguous(meas, amb, upper_points)
+        # the rest of the body where it has the forearm's colours: no tip can be told there
+        body = amb.limbs[1][0] if amb is not None and amb.limbs[1] is not None else None
         dt = time.perf_counter() - ts
         sigma_v = opts.measurement.value_sigma
         h = np.zeros((len(meas.residual), N_STATE))
@@ -649,9 +653,6 @@ class Tracker:
             # predicted forearm, the rays running as far as the hand can reach in the image, not
             # only as far as the prediction's (perhaps foreshortened) hand does
             end_on = _end_on(geom, self.camera, self.setup.arm, opts)
-            # the rest of the body where it has the forearm's colours: no tip can be told there
-            amb = self._body.get(levels.factor(level)) if self._body is not None else None
-            body = amb.limbs[1][0] if amb is not None and amb.limbs[1] is not None else None
             around = None
             if end_on is not None:
                 around = search_tip_around(
@@ -674,6 +675,7 @@ class Tracker:
             elif around is not None:
                 found = around  # gated below like any tip: beyond it, the forearms are tried
             else:
+                # nothing found around the elbow beyond a bent hand's reach: along the axis
                 z_wrist = float(self.camera.world_to_camera(geom.joints.wrist[None, :])[0, 2])
                 full = self.camera.fx * self.setup.arm.hand_length / z_wrist if z_wrist > 0.05 else None
                 found = search_tip(geom, level_f, full_length_px=full, body=body)
@@ -915,7 +917,7 @@ def _best_found(found: list[_Found], floor: float, tie_points: float) -> _Found 
     return max(ties, key=lambda f: f[1])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _EndOn:
     """What the hand-tip search around the elbow needs, where the predicted forearm is seen
     nearly end-on (pixels): the elbow's image point, the unit image direction toward the
@@ -935,16 +937,17 @@ def _end_on(geom: ContourGeometry, camera: Camera, shape: ArmShape, opts: Tracke
     if opts.end_on_ratio is None or not opts.tip_search:
         return None
     joints = geom.joints
-    # the predicted tip's own contour point is hidden where the forearm points at the camera
-    at = np.array([joints.shoulder, joints.elbow, joints.wrist, joints.hand])
-    z = camera.world_to_camera(at)[:, 2]
-    if z.min() <= 0.05:
+    joints_world = np.array([joints.shoulder, joints.elbow, joints.wrist, joints.hand])
+    z_cam = camera.world_to_camera(joints_world)[:, 2]
+    if z_cam.min() <= 0.05:
         return None
-    uv, _ = camera.project(at)
+    # the joints projected, not the contour's tip point: that is hidden (not valid) where the
+    # forearm points at the camera
+    uv, _ = camera.project(joints_world)
     if not np.isfinite(uv).all():
         return None
     elbow = uv[1]
-    square = camera.fx * shape.hand_reach / float(z[1])
+    square = camera.fx * shape.hand_reach / float(z_cam[1])
     if float(np.hypot(*(uv[3] - elbow))) >= opts.end_on_ratio * square:
         return None
     toward_shoulder = uv[0] - elbow
@@ -954,9 +957,9 @@ def _end_on(geom: ContourGeometry, camera: Camera, shape: ArmShape, opts: Tracke
     return _EndOn(
         elbow_uv_px=elbow,
         toward_shoulder=toward_shoulder / norm,
-        start_px=camera.fx * shape.forearm_diameter[0] / 2.0 / float(z[1]),
+        start_px=camera.fx * shape.forearm_diameter[0] / 2.0 / float(z_cam[1]),
         reach_px=1.2 * square,
-        beyond_px=float(np.hypot(*(uv[2] - elbow))) + camera.fx * shape.hand_length / float(z[2]),
+        beyond_px=float(np.hypot(*(uv[2] - elbow))) + camera.fx * shape.hand_length / float(z_cam[2]),
     )
 
 
