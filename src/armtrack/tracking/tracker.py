@@ -440,7 +440,7 @@ class Tracker:
         levels = _Levels(make_masks, opts.levels, fine, wide)
         t2 = time.perf_counter()
         self._gated_tip = None
-        post, meas, geom_last, t_meas = self._iterate(track.chart, prior, geom, levels)
+        post, meas, geom_last, t_meas = self._iterate(track.chart, prior, geom, levels, end_on)
         chart = track.chart
         if opts.reanchor and self._gated_tip is not None and post is not None and meas is not None:
             found = self._reanchor(chart, post, meas, self._gated_tip, levels, time_s, track)
@@ -562,8 +562,12 @@ class Tracker:
         prior: Gaussian,
         geom: ContourGeometry | None,
         levels: _Levels,
+        end_on: _EndOn | None = None,
     ) -> tuple[Gaussian | None, Measurements | None, ContourGeometry, float]:
         """Iterated EKF updates; returns the posterior and the last measurements.
+
+        ``geom`` is the prior's contour and ``end_on`` what :func:`_end_on` says of it, where the
+        caller has them; where ``geom`` is None, both are made here.
 
         The paper's single fine level first: where the prediction is close, its samples see the
         edges and two Gauss-Newton steps finish the job. Where too little of the contour agrees
@@ -577,7 +581,10 @@ class Tracker:
             geom = contour_geometry(
                 self.camera, self.setup.arm, chart, prior.mean[:N_ANGLES], opts.measurement
             )
-        upd, meas, geom, dt = self._level_update(chart, prior, prior.mean, geom, levels, fine, search=True)
+            end_on = _end_on(geom, self.camera, self.setup.arm, opts)
+        upd, meas, geom, dt = self._level_update(
+            chart, prior, prior.mean, geom, levels, fine, search=True, end_on=end_on
+        )
         t_meas += dt
         if upd is None:
             return None, None, geom, t_meas
@@ -593,9 +600,17 @@ class Tracker:
             levels.widen()
         x_i = prior.mean if upd is None else upd.state.mean
         for k, level in enumerate(schedule):
-            g = geom if (k == 0 and upd is None) else None
+            # the first level of the walk searches for the tip again, from the prior's contour
+            search = k == 0 and upd is None
             upd, meas, geom, dt = self._level_update(
-                chart, prior, x_i, g, levels, level, search=(k == 0 and upd is None)
+                chart,
+                prior,
+                x_i,
+                geom if search else None,
+                levels,
+                level,
+                search=search,
+                end_on=end_on if search else None,
             )
             t_meas += dt
             if upd is None:
@@ -615,8 +630,11 @@ class Tracker:
         level: int,
         *,
         search: bool,
+        end_on: _EndOn | None = None,
     ) -> tuple[Update | None, Measurements, ContourGeometry, float]:
-        """One update with the samples of one pyramid level, linearised at ``x_i``."""
+        """One update with the samples of one pyramid level, linearised at ``x_i``; with
+        ``search``, the hand tip is also sought in the mask (around the elbow where ``end_on``,
+        what :func:`_end_on` says of ``geom``, is given)."""
         opts = self.options
         ts = time.perf_counter()
         if geom is None:
@@ -652,7 +670,6 @@ class Tracker:
             # where the forearm is predicted end-on, around the elbow; otherwise along the
             # predicted forearm, the rays running as far as the hand can reach in the image, not
             # only as far as the prediction's (perhaps foreshortened) hand does
-            end_on = _end_on(geom, self.camera, self.setup.arm, opts)
             around = None
             if end_on is not None:
                 around = search_tip_around(
