@@ -176,6 +176,8 @@ def test_setup_size_differs_from_the_video(scene: Scene, capsys: pytest.CaptureF
         (["--background-frames", "0"], "no frames of empty scene"),
         (["--background-frames", "-3"], "--background-frames must be 0 or more"),
         (["--fps", "0"], "--fps must be positive"),
+        (["--velocity-damping", "-1"], "--velocity-damping must be zero or positive"),
+        (["--accel-density", "0"], "--accel-density must be positive"),
     ],
 )
 def test_bad_options(

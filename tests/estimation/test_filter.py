@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
 from armtrack.estimation.dynamics import N_STATE, Dynamics
 from armtrack.estimation.filter import Gaussian, information_update, predict, update
@@ -98,9 +99,36 @@ def test_kalman_filter_tracks_a_constant_velocity_target():
 
 
 def test_process_noise_is_the_exact_discretisation():
-    dyn = Dynamics(accel_density=3.0)
+    dyn = Dynamics(accel_density=3.0, velocity_damping=0.0)
     q = dyn.process_cov(0.1)
     assert q[0, 0] == pytest.approx(3.0 * 0.1**3 / 3)
     assert q[0, 4] == pytest.approx(3.0 * 0.1**2 / 2)
     assert q[4, 4] == pytest.approx(3.0 * 0.1)
     np.testing.assert_allclose(dyn.transition(0.1)[:4, 4:8], 0.1 * np.eye(4))
+
+
+@pytest.mark.parametrize("damping", [0.5, 2.0, 40.0])
+def test_damped_dynamics_are_the_exact_discretisation(damping):
+    """Transition and process covariance of the damped velocity equal Van Loan's matrix
+    exponential of the continuous model (d angle = v dt, dv = -damping v dt + dW)."""
+    q, dt = 7.0, 0.05
+    dyn = Dynamics(accel_density=q, velocity_damping=damping)
+    a = np.array([[0.0, 1.0], [0.0, -damping]])
+    g = np.array([[0.0], [1.0]])
+    van_loan = expm(np.block([[-a, q * g @ g.T], [np.zeros((2, 2)), a.T]]) * dt)
+    phi = van_loan[2:, 2:].T
+    cov = phi @ van_loan[:2, 2:]
+    f, got = dyn.transition(dt), dyn.process_cov(dt)
+    np.testing.assert_allclose(f[np.ix_([0, 4], [0, 4])], phi, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(got[np.ix_([0, 4], [0, 4])], cov, rtol=1e-7, atol=1e-15)
+    np.testing.assert_allclose(f[1:4, 5:8], phi[0, 1] * np.eye(3))
+
+
+def test_tiny_damping_is_the_random_walk():
+    """Below the closed forms' precision the random walk's formulas stand in, continuously."""
+    dt = 1 / 30
+    walk = Dynamics(velocity_damping=0.0)
+    for lam in (1e-9, 2.9e-3, 3.1e-3):
+        damped = Dynamics(velocity_damping=lam)
+        np.testing.assert_allclose(damped.process_cov(dt), walk.process_cov(dt), rtol=2 * lam * dt)
+        np.testing.assert_allclose(damped.transition(dt), walk.transition(dt), rtol=2 * lam * dt)

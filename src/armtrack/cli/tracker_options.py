@@ -56,6 +56,12 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         default=_DEFAULT.dynamics.accel_density,
         help="random-walk density of the joint-velocity model, rad^2/s^3",
     )
+    g.add_argument(
+        "--velocity-damping",
+        type=float,
+        default=_DEFAULT.dynamics.velocity_damping,
+        help="rate at which the joint velocities decay toward rest, 1/s (0 = the paper's random walk)",
+    )
 
 
 def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
@@ -68,6 +74,8 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
     for name in ("t_luma", "t_chroma", "accel_density"):
         if not getattr(args, name) > 0:
             raise UserError(f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}")
+    if not args.velocity_damping >= 0:
+        raise UserError(f"--velocity-damping must be zero or positive, got {args.velocity_damping}")
     if args.points_per_edge < 1 or args.samples_across < 1:
         raise UserError("--points-per-edge and --samples-across must be at least 1")
     if not 1 <= args.shadow_window <= 31 or args.shadow_window % 2 == 0:
@@ -85,6 +93,8 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             shadow_window_px=args.shadow_window,
         ),
         measurement=replace(_DEFAULT.measurement, points_per_edge=args.points_per_edge, offsets=offsets),
-        dynamics=replace(_DEFAULT.dynamics, accel_density=args.accel_density),
+        dynamics=replace(
+            _DEFAULT.dynamics, accel_density=args.accel_density, velocity_damping=args.velocity_damping
+        ),
         levels=levels,
     )

@@ -1,16 +1,19 @@
-"""Arm dynamics: the paper's random walk in joint velocities (white-noise acceleration).
+"""Arm dynamics: the paper's random walk in joint velocities, optionally damped.
 
 The state is ``[angles (4), angular velocities (4), edge biases (2)]``. An edge bias is how many
 pixels the foreground mask's edges of a limb (upper arm; forearm with hand) lie outside the
 model's: thresholding a blurred edge, a sleeve thicker than measured, a limb that is no exact
-cone. It drifts slowly. Over an interval ``dt`` the angles move
-by ``velocity * dt`` and the velocities take a random step; the process covariance is the
-exact discretisation of a continuous white acceleration of spectral density ``q``
-(rad^2 / s^3), so it is right for any frame interval, including dropped frames.
+cone. It drifts slowly. Over an interval ``dt`` the angles move with the velocities and the
+velocities take a random step. With damping ``lam`` the velocity is an Ornstein-Uhlenbeck
+process (``dv = -lam v dt + dW``) and the angle its integral; ``lam = 0`` is the paper's
+white-noise acceleration. Both the transition and the process covariance are the exact
+discretisation for a continuous white acceleration of spectral density ``q`` (rad^2 / s^3), so
+they are right for any frame interval, including dropped frames.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,7 +32,7 @@ N_STATE = 2 * N_ANGLES + 2
 
 @dataclass(frozen=True)
 class Dynamics:
-    """Random walk in angular velocity.
+    """Random walk in angular velocity, optionally damped.
 
     Attributes
     ----------
@@ -37,28 +40,47 @@ class Dynamics:
         Spectral density of the angular acceleration, rad^2/s^3. Natural arm movements reach
         angular accelerations of tens of rad/s^2 within a tenth of a second.
     velocity_damping : float
-        Per-second decay of the velocity toward zero (0 = the paper's pure random walk). It damps
-        the mean only; the process covariance stays the undamped random walk's (a slight
-        over-estimate when damping is on).
+        Rate, per second, at which the velocity decays toward zero (0 = the paper's pure random
+        walk). Arm movements start and end at rest, so a velocity the image stops supporting
+        should not carry the estimate on: without damping, a drift the measurements cannot see
+        (the forearm's tilt in depth while the hand tip is hidden) is extrapolated frame after
+        frame. The velocity's stationary standard deviation is ``sqrt(q / (2 lam))``: with the
+        defaults 3.5 rad/s, above a natural reach's peak joint speed.
     """
 
     accel_density: float = 50.0
-    velocity_damping: float = 0.0
+    velocity_damping: float = 2.0
     #: Random-walk density of the edge bias, px^2/s.
     bias_density: float = 0.0
 
+    def _gains(self, dt: float) -> tuple[float, float, float, float, float]:
+        """The exact discretisation's scalars over ``dt``: the velocity's decay, the angle's gain
+        from the velocity, and the process covariance's angle, cross and velocity terms per unit
+        density."""
+        lam = self.velocity_damping
+        x = lam * dt
+        if x < 1e-4:  # the random walk, to within x (the closed forms below lose all precision)
+            return 1.0, dt, dt**3 / 3.0, dt**2 / 2.0, dt
+        e1 = -math.expm1(-x)  # 1 - exp(-lam dt)
+        e2 = -math.expm1(-2.0 * x)  # 1 - exp(-2 lam dt)
+        gain = e1 / lam
+        q_aa = (dt - 2.0 * e1 / lam + e2 / (2.0 * lam)) / lam**2
+        q_av = (e1 - e2 / 2.0) / lam**2
+        q_vv = e2 / (2.0 * lam)
+        return 1.0 - e1, gain, q_aa, q_av, q_vv
+
     def transition(self, dt: float) -> FloatArray:
         """(10, 10) state transition over ``dt`` seconds."""
+        decay, gain, _, _, _ = self._gains(dt)
         f = np.eye(N_STATE)
-        decay = float(np.exp(-self.velocity_damping * dt))
-        f[ANGLES, VELOCITIES] = np.eye(N_ANGLES) * dt
+        f[ANGLES, VELOCITIES] = np.eye(N_ANGLES) * gain
         f[VELOCITIES, VELOCITIES] *= decay
         return f
 
     def process_cov(self, dt: float) -> FloatArray:
         """(10, 10) process noise covariance over ``dt`` seconds."""
-        q = self.accel_density
-        block = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
+        _, _, q_aa, q_av, q_vv = self._gains(dt)
+        block = self.accel_density * np.array([[q_aa, q_av], [q_av, q_vv]])
         cov = np.zeros((N_STATE, N_STATE))
         cov[: 2 * N_ANGLES, : 2 * N_ANGLES] = np.kron(block, np.eye(N_ANGLES))
         cov[BIASES, BIASES] = np.eye(2) * self.bias_density * dt
