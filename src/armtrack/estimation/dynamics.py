@@ -44,12 +44,14 @@ class Dynamics:
         walk). Arm movements start and end at rest, so a velocity the image stops supporting
         should not carry the estimate on: without damping, a drift the measurements cannot see
         (the forearm's tilt in depth while the hand tip is hidden) is extrapolated frame after
-        frame. The velocity's stationary standard deviation is ``sqrt(q / (2 lam))``: with the
-        defaults 3.5 rad/s, above a natural reach's peak joint speed.
+        frame. The velocity's stationary standard deviation is ``sqrt(q / (2 lam))``: 3.5 rad/s
+        with damping 2/s and the default density. Off by default: damping of 2/s tracked as
+        many frames as the random walk at 1/3 and natural speed, but about 7 points fewer at
+        1.5 and 2 times natural speed, and recovered from losses more slowly.
     """
 
     accel_density: float = 50.0
-    velocity_damping: float = 2.0
+    velocity_damping: float = 0.0
     #: Random-walk density of the edge bias, px^2/s.
     bias_density: float = 0.0
 
