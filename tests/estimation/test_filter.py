@@ -125,7 +125,7 @@ def test_damped_dynamics_are_the_exact_discretisation(damping):
 
 
 def test_tiny_damping_is_the_random_walk():
-    """Below the closed forms' precision the random walk's formulas stand in, continuously."""
+    """For tiny damping the random walk's formulas stand in, continuously across the switch."""
     dt = 1 / 30
     walk = Dynamics(velocity_damping=0.0)
     for lam in (1e-9, 2.9e-3, 3.1e-3):

@@ -61,7 +61,9 @@ class Dynamics:
         density."""
         lam = self.velocity_damping
         x = lam * dt
-        if x < 1e-4:  # the random walk, to within x (the closed forms below lose all precision)
+        # the closed forms cancel as 1 / x^2 (q_aa keeps about 7 digits at x = 1e-4); below that,
+        # the random walk's formulas, which differ from them by a relative x at most
+        if x < 1e-4:
             return 1.0, dt, dt**3 / 3.0, dt**2 / 2.0, dt
         e1 = -math.expm1(-x)  # 1 - exp(-lam dt)
         e2 = -math.expm1(-2.0 * x)  # 1 - exp(-2 lam dt)
