@@ -114,6 +114,27 @@ def test_window_sink_q_stops(
     assert shown[0].shape == (516, 1200, 3)
 
 
+def test_window_sink_r_asks_for_a_search(
+    monkeypatch: pytest.MonkeyPatch, camera: Camera, arm: ArmShape, tracking_result: FrameResult
+) -> None:
+    keys = iter([-1, ord("r"), -1, ord("R")])
+    monkeypatch.setattr(outputs.cv2, "namedWindow", lambda *a: None)
+    monkeypatch.setattr(outputs.cv2, "imshow", lambda title, img: None)
+    monkeypatch.setattr(outputs.cv2, "waitKey", lambda delay: next(keys, -1))
+    monkeypatch.setattr(outputs.cv2, "getWindowProperty", lambda *a: 1.0)
+    monkeypatch.setattr(outputs.cv2, "destroyWindow", lambda *a: None)
+    view = ComposedView(camera, arm)
+    group = SinkGroup([WindowSink(view)], view)
+    asked = []
+    for _ in range(4):
+        group.handle(_frame(), tracking_result)
+        asked.append(group.take_search_request())
+    group.close()
+    # each key press is one request, taken once; the run goes on
+    assert asked == [False, True, False, True]
+    assert not group.wants_stop
+
+
 def test_parse_addresses() -> None:
     assert parse_host_port("8000", option="--serve") == ("127.0.0.1", 8000)
     assert parse_host_port(":8000", option="--serve") == ("127.0.0.1", 8000)

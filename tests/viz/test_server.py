@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import http.client
 import json
 import os
 import shutil
@@ -132,6 +133,46 @@ def test_close_stops_server_with_a_client_attached(
     r.close()
     with pytest.raises(OSError):
         socket.create_connection(("127.0.0.1", s.port), timeout=1).close()
+
+
+def test_search_button_posts_a_request(sink: BrowserSink) -> None:
+    page = _get(sink.url)[2]
+    assert b'id="search"' in page and b'"/search"' in page and b"POST" in page
+    host = f"127.0.0.1:{sink.port}"
+    conn = http.client.HTTPConnection("127.0.0.1", sink.port, timeout=5)
+    try:
+        conn.request("GET", "/search")
+        r = conn.getresponse()
+        r.read()
+        assert r.status == 405 and r.getheader("Allow") == "POST"  # a GET asks nothing
+        assert not sink.take_search()
+        # another site's page may not drive the tracker
+        conn.request("POST", "/search", body=b"", headers={"Origin": "http://evil.example"})
+        r = conn.getresponse()
+        r.read()
+        assert r.status == 403 and not sink.take_search()
+        # the page's own request, with a body, and the same connection stays usable after it
+        conn.request("POST", "/search", body=b"x" * 1000, headers={"Origin": f"http://{host}"})
+        r = conn.getresponse()
+        r.read()
+        assert r.status == 204
+        conn.request("GET", "/state.json")
+        r = conn.getresponse()
+        assert r.status == 200 and json.loads(r.read())["type"] == "armtrack.waiting"
+    finally:
+        conn.close()
+    assert sink.take_search()  # taken once, then cleared
+    assert not sink.take_search()
+    bad = http.client.HTTPConnection("127.0.0.1", sink.port, timeout=5)
+    try:
+        bad.putrequest("POST", "/search")
+        bad.putheader("Content-Length", "abc")
+        bad.endheaders()
+        r = bad.getresponse()
+        assert r.status == 400
+    finally:
+        bad.close()
+    assert not sink.take_search()
 
 
 def test_port_in_use_is_a_user_error(camera: Camera, arm: ArmShape) -> None:

@@ -164,7 +164,13 @@ def run(args: argparse.Namespace) -> int:
             from tqdm import tqdm
 
             progress = tqdm(total=total, unit="frame", desc="tracking", file=sys.stderr)
-        summary = run_tracker(tracker, frames, sinks=[write], should_stop=lambda: live.wants_stop)
+        summary = run_tracker(
+            tracker,
+            frames,
+            sinks=[write],
+            should_stop=lambda: live.wants_stop,
+            should_search=live.take_search_request,
+        )
     finally:
         if progress is not None:
             progress.close()

@@ -3,7 +3,8 @@
 Every output is an :class:`OutputSink` with ``handle(frame_bgr, result)`` and ``close()``. The
 sinks that show the feedback display share one :class:`ComposedView`, so the display is drawn
 once per frame however many of them there are. A :class:`SinkGroup` hands each frame to all
-sinks and tells the tracker loop when one of them (the window: ``q`` or Esc) wants to stop.
+sinks and tells the tracker loop when one of them wants to stop (the window: ``q`` or Esc) or
+wants the arm searched for afresh (the window: ``r``; the browser page's button).
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ class OutputSink(Protocol):
 
 
 class WindowSink:
-    """Show the feedback display in an OpenCV window; ``q`` or Esc sets :attr:`wants_stop`.
+    """Show the feedback display in an OpenCV window; ``q`` or Esc sets :attr:`wants_stop`, ``r``
+    sets :attr:`wants_search` (search the frame for the arm afresh).
 
     Raises
     ------
@@ -52,6 +54,7 @@ class WindowSink:
         self.view = view
         self.title = title
         self.wants_stop = False
+        self.wants_search = False
         try:
             cv2.namedWindow(title, cv2.WINDOW_AUTOSIZE)
         except cv2.error as exc:
@@ -62,12 +65,19 @@ class WindowSink:
         key = cv2.waitKey(1) & 0xFF
         if key in (ord("q"), ord("Q"), 27):
             self.wants_stop = True
+        elif key in (ord("r"), ord("R")):
+            self.wants_search = True
         try:
             # A window closed with the mouse ends the run as well.
             if cv2.getWindowProperty(self.title, cv2.WND_PROP_VISIBLE) < 1:
                 self.wants_stop = True
         except cv2.error:
             self.wants_stop = True
+
+    def take_search(self) -> bool:
+        """True once after each ``r``: the request is cleared."""
+        asked, self.wants_search = self.wants_search, False
+        return asked
 
     def close(self) -> None:
         try:
@@ -149,6 +159,14 @@ class SinkGroup:
     def wants_stop(self) -> bool:
         """True once any sink asks the run to end (a window's ``q`` or Esc)."""
         return any(bool(getattr(s, "wants_stop", False)) for s in self.sinks)
+
+    def take_search_request(self) -> bool:
+        """True if any sink has asked, since the last call, for the arm to be searched for
+        afresh (a window's ``r``, the browser page's button); every sink's request is taken
+        (and cleared) by its ``take_search()``."""
+        takes = [getattr(s, "take_search", None) for s in self.sinks]
+        asked = [bool(take()) for take in takes if callable(take)]  # every one, to clear them all
+        return any(asked)
 
     def handle(self, frame_bgr: ImageU8 | None, result: FrameResult) -> None:
         for sink in self.sinks:

@@ -63,8 +63,13 @@ def run_tracker(
     *,
     sinks: Iterable[FrameSink] = (),
     should_stop: Callable[[], bool] = lambda: False,
+    should_search: Callable[[], bool] = lambda: False,
 ) -> RunSummary:
     """Track every frame of ``frames`` and hand each result to every sink.
+
+    After each frame, ``should_stop`` says whether to end the run (a window closed) and
+    ``should_search`` whether to drop the estimate and search the next frame for the arm
+    (:meth:`Tracker.request_search`: a key in the window, a button in the browser page).
 
     A Ctrl-C (``KeyboardInterrupt``, from the source, the tracker or a sink) ends the run
     cleanly: the summary comes back with ``stopped == "interrupted"`` and the frames done so far,
@@ -98,6 +103,8 @@ def run_tracker(
             if should_stop():
                 summary.stopped = "stopped by the display"
                 break
+            if should_search():
+                tracker.request_search()
     except KeyboardInterrupt:
         summary.stopped = "interrupted"
     summary.seconds = time.perf_counter() - start

@@ -145,8 +145,9 @@ class TrackerOptions:
     #: known: at the start pose or when found) and take no evidence from samples on it that a
     #: limb's colour model accepts too: a sleeve over a shirt of the same colour, a hand before
     #: the face. Without it, the body's own outline (the torso's side) passes for a limb's edge.
-    #: It is learned with the colour models, so it needs ``colour``; it is learned once per
-    #: track, from the pose the track starts at.
+    #: It is learned with the colour models, so it needs ``colour``; it is learned once, at the
+    #: first pose the tracker starts from (the setup's start pose, the first pose found, or one
+    #: given to :meth:`Tracker.start_at`).
     body_mask: bool = True
     #: Width of the band around the arm left out of the body, pixels.
     body_margin_px: int = 7
@@ -201,6 +202,8 @@ class Tracker:
         #: and, per pyramid factor, the part of it each limb's colour model accepts.
         self._body_pixels: NDArray[np.uint8] | None = None
         self._body: dict[int, _BodyLevel] | None = None
+        #: A pose to start from at the next frame (:meth:`start_at`).
+        self._pending_start: ArmPose | None = None
         compile_kernels(self.setup, self.options)
 
     # ------------------------------------------------------------------ background
@@ -214,6 +217,44 @@ class Tracker:
     def camera(self) -> Camera:
         return self.setup.camera
 
+    # ------------------------------------------------------------------ told from outside
+    def request_search(self) -> None:
+        """Drop the estimate and search the whole frame for the arm from the next frame on, as
+        after a loss; the colour models and the body's place stay as learned.
+
+        For whoever sees the track on a wrong pose (a key in the live window, a button in the
+        browser page): most wrong frames look right to the filter's own tests, since a limb
+        tilted the wrong way in depth has the same outline. Where the tracker is searching
+        already (no pose yet, or lost), the next frame's search comes at once rather than at its
+        turn (every ``search_every`` frames). A pending :meth:`start_at` is cancelled. Without a
+        global search (``options.acquire`` None) there is nothing to search with, and nothing
+        changes. Call it between frames, from the thread that calls :meth:`process`.
+        """
+        if self.options.acquire is None:
+            return
+        if self._track is not None:
+            self._track.bad_frames = max(self._track.bad_frames, self.options.lose_frames)
+        self._searches = 0
+        self._pending_start = None
+
+    def start_at(self, elbow_world: FloatArray, hand_world: FloatArray) -> None:
+        """Track from this pose (elbow and hand tip in the world frame, metres) from the next
+        frame on, as from the setup's start pose (its uncertainty, no edge bias); for a program
+        that knows the pose from elsewhere. The colour models and the body's place stay as
+        learned; where no colour models are learned yet, they (and the body's place) are learned
+        at this pose. Call it between frames, from the thread that calls :meth:`process`.
+
+        Raises
+        ------
+        ValueError
+            If the positions are not finite (3,) vectors, or the elbow is at the shoulder or
+            the hand at the model's elbow.
+        """
+        elbow, hand = (np.asarray(p, dtype=float).reshape(-1) for p in (elbow_world, hand_world))
+        if any(p.shape != (3,) or not np.isfinite(p).all() for p in (elbow, hand)):
+            raise ValueError("start_at needs the elbow's and the hand's positions as finite (3,) vectors")
+        self._pending_start = pose_from_positions(self.setup.arm, elbow, hand)
+
     # ------------------------------------------------------------------ per frame
     def process(self, frame_bgr: NDArray[np.uint8], time_s: float, frame: int) -> FrameResult:
         """Track one frame and say what is known of the arm."""
@@ -224,6 +265,10 @@ class Tracker:
             if self._learner.count == 0:
                 return FrameResult(frame, time_s, "init", "no background frames")
             self.finish_background()
+        if self._pending_start is not None:
+            self._track = self._told_track(frame_bgr, time_s, self._pending_start)
+            self._pending_start = None
+            return self._step(frame_bgr, time_s, frame, first=True)
         start = self.setup.start
         if self._track is None:
             if start is not None and frame < start.frame:
@@ -355,16 +400,19 @@ class Tracker:
         start = self.setup.start
         assert start is not None and start.elbow is not None and start.hand is not None
         pose = pose_from_positions(self.setup.arm, np.array(start.elbow), np.array(start.hand))
-        opts = self.options
-        cov = np.diag(
-            [opts.initial_angle_std**2] * N_ANGLES
-            + [opts.initial_velocity_std**2] * N_ANGLES
-            + [opts.initial_bias_std_px**2] * 2
-        )
-        chart = ArmChart.at(pose)
-        return _Track(
-            chart, Gaussian(np.zeros(N_STATE), cov), time_s, colours=self._learn_colours(frame_bgr, pose)
-        )
+        colours = self._learn_colours(frame_bgr, pose)
+        return self._fresh_track(pose, time_s, np.zeros(2), colours, angle_std=self.options.initial_angle_std)
+
+    def _told_track(self, frame_bgr: NDArray[np.uint8], time_s: float, pose: ArmPose) -> _Track:
+        """A track starting at ``pose`` (:meth:`start_at`) as at the setup's start pose, with the
+        colour models the old one learned."""
+        colours = self._track.colours if self._track is not None else None
+        if colours is None:
+            colours = self._learn_colours(frame_bgr, pose)
+        self._searches = 0
+        self._low_frames = 0
+        self._since_redetect = 0
+        return self._fresh_track(pose, time_s, np.zeros(2), colours, angle_std=self.options.initial_angle_std)
 
     def _learn_colours(
         self, frame_bgr: NDArray[np.uint8], pose: ArmPose

@@ -8,6 +8,8 @@ Routes (HTTP, standard library server in a daemon thread):
 ``/frame.jpg``      the latest composed view as one JPEG (503 before the first frame)
 ``/state.json``     the latest frame's state: the UDP JSON object plus ``"fps"``
 ``/events``         the same objects as server-sent events, one per frame
+``POST /search``    drop the estimate and search the next frame for the arm (the page's
+                    button; 204; a GET gives 405, a request from another site's page 403)
 ==================  =====================================================================
 
 Bound to 127.0.0.1 unless told otherwise: the page shows the camera image.
@@ -36,6 +38,8 @@ ImageU8 = NDArray[np.uint8]
 _POLL_S = 0.25
 #: Server-sent-event keep-alive comment period, seconds.
 _KEEPALIVE_S = 10.0
+#: The longest request body read (and ignored); a longer one closes the connection.
+_MAX_BODY = 1 << 16
 
 
 def page_html() -> bytes:
@@ -50,8 +54,10 @@ class _Handler(BaseHTTPRequestHandler):
     def log_message(self, format: str, *args: object) -> None:  # noqa: A002 - the base's name
         pass  # the tracker's console is for the tracker
 
-    def _send(self, status: int, ctype: str, body: bytes) -> None:
+    def _send(self, status: int, ctype: str, body: bytes, *, allow: str | None = None) -> None:
         self.send_response(status)
+        if allow is not None:
+            self.send_header("Allow", allow)
         self.send_header("Content-Type", ctype)
         self.send_header("Content-Length", str(len(body)))
         self.send_header("Cache-Control", "no-store")
@@ -76,10 +82,40 @@ class _Handler(BaseHTTPRequestHandler):
                 self._stream_mjpeg(sink)
             elif path == "/events":
                 self._stream_events(sink)
+            elif path == "/search":
+                self._send(HTTPStatus.METHOD_NOT_ALLOWED, "text/plain", b"POST to /search\n", allow="POST")
             else:
                 self._send(HTTPStatus.NOT_FOUND, "text/plain", b"not found\n")
         except (BrokenPipeError, ConnectionResetError):
             pass  # the browser went away
+
+    def do_POST(self) -> None:  # noqa: N802 - http.server's name
+        path = self.path.split("?", 1)[0]
+        try:
+            try:
+                length = int(self.headers.get("Content-Length") or 0)
+            except ValueError:
+                length = -1
+            if length < 0 or length > _MAX_BODY or "Transfer-Encoding" in self.headers:
+                # a body we do not read would be taken for the next request: close after answering
+                self.close_connection = True
+            elif length:
+                self.rfile.read(length)  # read and ignored, so that the connection stays usable
+            origin = self.headers.get("Origin")
+            if length < 0:
+                self._send(HTTPStatus.BAD_REQUEST, "text/plain", b"bad Content-Length\n")
+            elif origin is not None and origin.split("://", 1)[-1] != self.headers.get("Host"):
+                # another site's page in the user's browser may not drive the tracker
+                self._send(HTTPStatus.FORBIDDEN, "text/plain", b"cross-origin request\n")
+            elif path == "/search":
+                self.server.sink.ask_search()
+                self.send_response(HTTPStatus.NO_CONTENT)
+                self.send_header("Content-Length", "0")
+                self.end_headers()
+            else:
+                self._send(HTTPStatus.NOT_FOUND, "text/plain", b"not found\n")
+        except (BrokenPipeError, ConnectionResetError):
+            pass
 
     def _stream_mjpeg(self, sink: BrowserSink) -> None:
         self.close_connection = True
@@ -172,6 +208,10 @@ class BrowserSink:
         self._jpeg_seq = -1
         self._state: dict[str, object] = {"type": "armtrack.waiting"}
         self._closing = False
+        # the page's request to search, taken by the tracker loop (its own lock: the view's
+        # lock is held while a frame is encoded)
+        self._search_lock = threading.Lock()
+        self._wants_search = False
         try:
             self._server = _Server((host, port), self)
         except OSError as exc:
@@ -210,7 +250,19 @@ class BrowserSink:
         self._server.server_close()
         self._thread.join(timeout=2.0)
 
+    def take_search(self) -> bool:
+        """True if the page has asked, since the last call, for the arm to be searched for afresh
+        (``POST /search``); the request is cleared in the same step."""
+        with self._search_lock:
+            asked, self._wants_search = self._wants_search, False
+            return asked
+
     # ------------------------------------------------------------------ server side
+    def ask_search(self) -> None:
+        """The page's button: ask the tracker loop to search for the arm afresh."""
+        with self._search_lock:
+            self._wants_search = True
+
     def state(self) -> dict[str, object]:
         with self._cond:
             return dict(self._state)
