@@ -93,16 +93,21 @@ def test_window_sink_without_gui(monkeypatch: pytest.MonkeyPatch, camera: Camera
     assert str(info.value) == "--show needs a GUI build of OpenCV (pip install opencv-python)" == GUI_MISSING
 
 
+def _fake_window(monkeypatch: pytest.MonkeyPatch, keys: list[int], shown: list[np.ndarray]) -> None:
+    """OpenCV's window calls replaced: the frames shown are kept, the keys pressed are ``keys``."""
+    pressed = iter(keys)
+    monkeypatch.setattr(outputs.cv2, "namedWindow", lambda *a: None)
+    monkeypatch.setattr(outputs.cv2, "imshow", lambda title, img: shown.append(img))
+    monkeypatch.setattr(outputs.cv2, "waitKey", lambda delay: next(pressed, -1))
+    monkeypatch.setattr(outputs.cv2, "getWindowProperty", lambda *a: 1.0)
+    monkeypatch.setattr(outputs.cv2, "destroyWindow", lambda *a: None)
+
+
 def test_window_sink_q_stops(
     monkeypatch: pytest.MonkeyPatch, camera: Camera, arm: ArmShape, tracking_result: FrameResult
 ) -> None:
     shown: list[np.ndarray] = []
-    keys = iter([-1, -1, ord("q")])
-    monkeypatch.setattr(outputs.cv2, "namedWindow", lambda *a: None)
-    monkeypatch.setattr(outputs.cv2, "imshow", lambda title, img: shown.append(img))
-    monkeypatch.setattr(outputs.cv2, "waitKey", lambda delay: next(keys, -1))
-    monkeypatch.setattr(outputs.cv2, "getWindowProperty", lambda *a: 1.0)
-    monkeypatch.setattr(outputs.cv2, "destroyWindow", lambda *a: None)
+    _fake_window(monkeypatch, [-1, -1, ord("q")], shown)
     view = ComposedView(camera, arm)
     group = SinkGroup([WindowSink(view)], view)
     stops = []
@@ -117,12 +122,8 @@ def test_window_sink_q_stops(
 def test_window_sink_r_asks_for_a_search(
     monkeypatch: pytest.MonkeyPatch, camera: Camera, arm: ArmShape, tracking_result: FrameResult
 ) -> None:
-    keys = iter([-1, ord("r"), -1, ord("R")])
-    monkeypatch.setattr(outputs.cv2, "namedWindow", lambda *a: None)
-    monkeypatch.setattr(outputs.cv2, "imshow", lambda title, img: None)
-    monkeypatch.setattr(outputs.cv2, "waitKey", lambda delay: next(keys, -1))
-    monkeypatch.setattr(outputs.cv2, "getWindowProperty", lambda *a: 1.0)
-    monkeypatch.setattr(outputs.cv2, "destroyWindow", lambda *a: None)
+    shown: list[np.ndarray] = []
+    _fake_window(monkeypatch, [-1, ord("r"), -1, ord("R")], shown)
     view = ComposedView(camera, arm)
     group = SinkGroup([WindowSink(view)], view)
     asked = []
@@ -132,7 +133,7 @@ def test_window_sink_r_asks_for_a_search(
     group.close()
     # each key press is one request, taken once; the run goes on
     assert asked == [False, True, False, True]
-    assert not group.wants_stop
+    assert not group.wants_stop and len(shown) == 4
 
 
 def test_parse_addresses() -> None:
