@@ -73,6 +73,27 @@ def test_a_hand_running_out_of_the_image_puts_the_tip_beyond_the_border() -> Non
     assert tip_beyond_view(geom, blur_level(_mask(H + 20, thumb=False)), W, H, within_px=30.0) is None
 
 
+def test_a_hand_running_into_the_body_puts_the_tip_at_least_there() -> None:
+    geom = _geometry()
+    # the hand runs on from the predicted tip (row 150) over the other hand, which starts at row
+    # 172 and has the forearm's colours: the tip lies at least where the body begins
+    other_hand = np.zeros((H, W), np.uint8)
+    cv2.rectangle(other_hand, (60, 172), (110, 185), 1, thickness=-1)
+    mask = _mask(190, thumb=False) | other_hand
+    beyond = tip_beyond_view(geom, blur_level(mask), W, H, body=blur_level(other_hand))
+    # the blurred body passes 0.25 a little before its first row (sigma 1.66 px)
+    assert beyond is not None and 172 - 150 - 3 <= beyond <= 172 - 150
+    # without the body there is no such bound (the blob ends in view), nor with the predicted
+    # tip already on the body, nor with the body beyond the search's reach
+    assert tip_beyond_view(geom, blur_level(mask), W, H) is None
+    on_body = _geometry(np.array([80.0, 180.0]))
+    assert tip_beyond_view(on_body, blur_level(mask), W, H, body=blur_level(other_hand)) is None
+    assert tip_beyond_view(geom, blur_level(mask), W, H, within_px=15.0, body=blur_level(other_hand)) is None
+    # a hand that ends before the body says nothing either
+    short = _mask(160, thumb=False) | other_hand
+    assert tip_beyond_view(geom, blur_level(short), W, H, body=blur_level(other_hand)) is None
+
+
 def test_a_tip_too_short_for_a_coarse_level_finds_none() -> None:
     # a hand seen nearly end-on (5 px from wrist to tip) at factor 8 (sigma 13 px): the
     # search's step is longer than its whole range, so there is no profile and no tip (this

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from armtrack.geometry.arm import joint_positions, pose_from_positions
+from armtrack.io.setup import StartPose
 from armtrack.synth.sequence import SynthOptions, make_sequence
 from armtrack.tracking.acquire import mirror_poses
 from armtrack.tracking.run import Frame, run_tracker
@@ -64,6 +65,21 @@ def test_a_pose_told_is_taken_and_a_search_finds_the_arm_again() -> None:
     assert found.status == "tracking" and found.reason.startswith("found the arm")
     assert _hand_error(seq, found) < 0.05  # measured 1.9 cm
     assert tracker._track.colours is colours and tracker._body is body
+
+
+def test_a_pose_told_before_any_learns_the_colours_there() -> None:
+    seq = make_sequence(SynthOptions(motion="reach", seconds=1.0, speed=1.0 / 3.0, seed=1))
+    first = seq.setup.background_frames
+    # the setup says when the person is in view, not where the arm is
+    seq.setup = seq.setup.with_start(StartPose(first))
+    tracker = Tracker(seq.setup)
+    for i in range(first):
+        tracker.process(seq.render(i), i / 30.0, i)
+    tracker.start_at(seq.truth.elbow[first], seq.truth.hand[first])
+    result = tracker.process(seq.render(first), first / 30.0, first)
+    assert result.status == "tracking" and result.reason == ""  # not found by a search: told
+    assert _hand_error(seq, result) < 0.02
+    assert tracker._track is not None and tracker._track.colours is not None and tracker._body is not None
 
 
 def test_without_a_global_search_a_request_changes_nothing() -> None:

@@ -488,11 +488,18 @@ def blob_end(
 
 
 def tip_beyond_view(
-    geometry: ContourGeometry, level: BlurLevel, width: int, height: int, *, within_px: float = 60.0
+    geometry: ContourGeometry,
+    level: BlurLevel,
+    width: int,
+    height: int,
+    *,
+    within_px: float = 60.0,
+    body: BlurLevel | None = None,
 ) -> float | None:
     """How far the hand tip must at least move along the forearm's image axis to leave the view,
     when the forearm's blob runs on from the predicted tip to the image border (so the hand ends
-    beyond it).
+    beyond it); with ``body``, also to where the blob runs into the rest of the body of the
+    forearm's colours (the other hand, the face), beyond which the tip cannot be told.
 
     Parameters
     ----------
@@ -505,12 +512,14 @@ def tip_beyond_view(
         Image size, pixels.
     within_px : float
         The border is looked for this far from the predicted tip at most, pixels.
+    body : BlurLevel or None
+        The rest of the body where it has the forearm's colours, blurred (above 0.25 counts).
 
     Returns
     -------
     float or None
-        Distance from the predicted tip to the border along the axis, pixels; None when the
-        blob does not run on to the border, or the border is farther than ``within_px``.
+        Distance from the predicted tip to the border (or the body) along the axis, pixels;
+        None when the blob does not run on to it, or it is farther than ``within_px``.
     """
     if not geometry.valid[-1]:
         return None
@@ -526,9 +535,16 @@ def tip_beyond_view(
     if not reach:
         return None
     to_border = float(min(reach))
+    step = max(1.0, level.sigma_px / 2.0)
+    if body is not None:
+        # the first step along the axis onto the body, if it comes before the border
+        dist = np.arange(0.0, min(to_border, within_px), step)
+        on_body, _, seen = sample(body, tip[None, :] + dist[:, None] * axis[None, :])
+        hit = np.nonzero(seen & (on_body > 0.25))[0]
+        if len(hit):
+            to_border = float(dist[hit[0]])
     if not 0.0 < to_border <= within_px:
         return None
-    step = max(1.0, level.sigma_px / 2.0)
     pts = tip[None, :] + np.arange(0.0, to_border - level.sigma_px, step)[:, None] * axis[None, :]
     if len(pts) == 0:
         return None

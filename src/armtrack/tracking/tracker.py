@@ -134,6 +134,10 @@ class TrackerOptions:
     #: predicted hand could reach bent at the wrist, along the predicted axis as elsewhere
     #: (None: along the predicted axis only).
     end_on_ratio: float | None = 0.5
+    #: Where no tip is found and the forearm's blob runs on from the predicted tip into the rest
+    #: of the body of the forearm's colours (the hand over the other hand), the tip reaches at
+    #: least that far (as it does where the blob runs out of the image).
+    tip_into_body: bool = False
     #: Standard deviation of a searched tip, pixels.
     search_sigma_px: float = 4.0
     #: Chi-square gate (2 degrees of freedom) of a searched tip against the prediction.
@@ -757,7 +761,13 @@ class Tracker:
                 else:
                     self._gated_tip = None  # a later pass found the tip the prediction explains
             if found is None:
-                beyond = tip_beyond_view(geom, level_f, self.camera.width, self.camera.height)
+                beyond = tip_beyond_view(
+                    geom,
+                    level_f,
+                    self.camera.width,
+                    self.camera.height,
+                    body=body if opts.tip_into_body else None,
+                )
                 if beyond is not None:
                     # the hand runs out of the image: its tip lies at least as far as the border
                     h_b = np.zeros((1, N_STATE))
