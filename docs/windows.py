@@ -36,6 +36,7 @@ import numpy as np
 from devset import sequences, tracker_options
 
 from armtrack.eval.bench import limit_threads, score_track
+from armtrack.eval.metrics import EvalOptions
 from armtrack.synth.sequence import SynthOptions, make_sequence
 from armtrack.tracking.tracker import Tracker
 
@@ -62,6 +63,7 @@ def run(job: tuple[str, dict[str, Any], float, list[Variant], float, float]) -> 
     if not starts:
         raise SystemExit(f"{name}: no window of {window_s:g} s fits in the sequence")
     truth = seq.truth
+    lost_m = EvalOptions().loss_threshold_m  # what armtrack eval counts as tracked
     out: dict[str, Any] = {"name": name, "starts": starts, "variants": {}}
     for label, assignments in variants:
         options = tracker_options(assignments)
@@ -82,7 +84,7 @@ def run(job: tuple[str, dict[str, Any], float, list[Variant], float, float]) -> 
             good = 0
             for i in range(s, s + win):
                 r = windowed.process(frames[i], i / fps, i)
-                if r.hand_world is not None and np.linalg.norm(r.hand_world - truth.hand[i]) < 0.10:
+                if r.hand_world is not None and np.linalg.norm(r.hand_world - truth.hand[i]) < lost_m:
                     good += 1
                 else:
                     wrong += 1

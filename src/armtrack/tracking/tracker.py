@@ -270,7 +270,7 @@ class Tracker:
                 return FrameResult(frame, time_s, "init", "no background frames")
             self.finish_background()
         if self._pending_start is not None:
-            self._track = self._told_track(frame_bgr, time_s, self._pending_start)
+            self._track = self._start_track(frame_bgr, time_s, self._pending_start)
             self._pending_start = None
             return self._step(frame_bgr, time_s, frame, first=True)
         start = self.setup.start
@@ -311,9 +311,7 @@ class Tracker:
             pose, _, _ = pose_from_angles(track.chart, track.state.mean[:N_ANGLES])
             track.colours = self._learn_colours(frame_bgr, pose)
         self._track = track
-        self._searches = 0
-        self._low_frames = 0
-        self._since_redetect = 0
+        self._restart_counters()
         return self._result(
             frame,
             time_s,
@@ -404,19 +402,22 @@ class Tracker:
         start = self.setup.start
         assert start is not None and start.elbow is not None and start.hand is not None
         pose = pose_from_positions(self.setup.arm, np.array(start.elbow), np.array(start.hand))
-        colours = self._learn_colours(frame_bgr, pose)
-        return self._fresh_track(pose, time_s, np.zeros(2), colours, angle_std=self.options.initial_angle_std)
+        return self._start_track(frame_bgr, time_s, pose)
 
-    def _told_track(self, frame_bgr: NDArray[np.uint8], time_s: float, pose: ArmPose) -> _Track:
-        """A track starting at ``pose`` (:meth:`start_at`) as at the setup's start pose, with the
-        colour models the old one learned."""
+    def _start_track(self, frame_bgr: NDArray[np.uint8], time_s: float, pose: ArmPose) -> _Track:
+        """A track starting at ``pose`` with the start pose's uncertainty (the setup's start pose,
+        :meth:`start_at`), with the colour models already learned, or learned at ``pose``."""
         colours = self._track.colours if self._track is not None else None
         if colours is None:
             colours = self._learn_colours(frame_bgr, pose)
+        self._restart_counters()
+        return self._fresh_track(pose, time_s, np.zeros(2), colours, angle_std=self.options.initial_angle_std)
+
+    def _restart_counters(self) -> None:
+        """A new track begins: the search's turn and the redetection's counts start again."""
         self._searches = 0
         self._low_frames = 0
         self._since_redetect = 0
-        return self._fresh_track(pose, time_s, np.zeros(2), colours, angle_std=self.options.initial_angle_std)
 
     def _learn_colours(
         self, frame_bgr: NDArray[np.uint8], pose: ArmPose
