@@ -34,6 +34,8 @@ CONDITIONS: list[tuple[str, dict[str, object]]] = [
     ("camera at 2 m (1.3 m above)", {"camera_distance": 2.0}),
     ("left arm", {"side": "left"}),
     ("no shadows", {"shadows": False}),
+    ("the other arm moving (the clip's own; for reaches a slow sway)", {"other_arm": "moving"}),
+    ("long sleeves (the forearm in the shirt's colour)", {"sleeves": "long"}),
 ]
 
 

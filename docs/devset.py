@@ -9,6 +9,8 @@ wave-hello clip from 0 only). Outcomes of single sequences swing with small chan
 that takes the mirrored branch once stays wrong for seconds), so compare means over the set.
 ``--option name=value`` sets a ``TrackerOptions`` field (``sub.name=value`` a field of one of
 its parts, e.g. ``dynamics.accel_density=100``); the value is a Python literal.
+``--synth name=value`` sets a ``SynthOptions`` field of every sequence, e.g. ``other_arm=moving``
+(a value that is no Python literal is taken as a string).
 """
 
 from __future__ import annotations
@@ -55,6 +57,19 @@ def tracker_options(assignments: list[str]) -> Any:
     return options
 
 
+def synth_fields(assignments: list[str]) -> dict[str, Any]:
+    """``name=value`` items as ``SynthOptions`` keyword arguments (checked here)."""
+    out: dict[str, Any] = {}
+    for item in assignments:
+        key, _, text = item.partition("=")
+        try:
+            out[key] = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            out[key] = text
+    SynthOptions(**out).validate()
+    return out
+
+
 def run(job: tuple[str, dict[str, Any], float, list[str]]) -> tuple[str, dict[str, Any]]:
     name, kwargs, speed, assignments = job
     return name, score_synthetic(SynthOptions(speed=speed, **kwargs), tracker_options(assignments)).to_dict()
@@ -64,10 +79,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--speed", type=float, default=1 / 3, help="motion speed factor (1 = natural)")
     ap.add_argument("--option", action="append", default=[], help="a TrackerOptions field, name=value")
+    ap.add_argument("--synth", action="append", default=[], help="a SynthOptions field, name=value")
     args = ap.parse_args()
     tracker_options(args.option)  # a bad option fails here, not in every worker
+    extra = synth_fields(args.synth)
+    jobs = [(n, {**k, **extra}, args.speed, args.option) for n, k in sequences()]
     with mp.Pool(2, initializer=limit_threads) as pool:
-        results = pool.map(run, [(n, k, args.speed, args.option) for n, k in sequences()])
+        results = pool.map(run, jobs)
     for name, d in results:
         share, rms_cm = float(d["tracked_share"]), 100 * float(d["hand_rms_m"])
         print(f"{name:44s} tracked {share:6.1%}  hand RMS {rms_cm:5.1f} cm")

@@ -19,7 +19,8 @@ not independent, so it is computed over the sequences). Also printed: the share
 of the windows' wrong frames (hand 10 cm or more off, or unknown) that the tracker reported as
 ``tracking`` with no reason given, i.e. that its own tests did not catch.
 ``--variant label:name=value[,name=value...]`` sets ``TrackerOptions`` fields as
-``devset.py``'s ``--option`` does; ``--json FILE`` writes every score.
+``devset.py``'s ``--option`` does; ``--synth name=value`` sets a field of every sequence's
+``SynthOptions`` (as in ``devset.py``); ``--json FILE`` writes every score.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ import statistics
 from typing import Any
 
 import numpy as np
-from devset import sequences, tracker_options
+from devset import sequences, synth_fields, tracker_options
 
 from armtrack.eval.bench import limit_threads, score_track
 from armtrack.eval.metrics import EvalOptions
@@ -123,12 +124,18 @@ def main() -> None:
     ap.add_argument("--window", type=float, default=2.0, help="window length, seconds")
     ap.add_argument("--step", type=float, default=1.0, help="seconds between window starts")
     ap.add_argument("--only", default="", help="only sequences whose name contains this")
+    ap.add_argument("--synth", action="append", default=[], help="a SynthOptions field, name=value")
     ap.add_argument("--json", default=None, help="write every score to this file")
     args = ap.parse_args()
     variants: list[Variant] = [("base", [])] + [parse_variant(v) for v in args.variant]
     if len({label for label, _ in variants}) != len(variants):
         raise SystemExit("variant labels must differ (and not be 'base')")
-    jobs = [(n, k, args.speed, variants, args.window, args.step) for n, k in sequences() if args.only in n]
+    extra = synth_fields(args.synth)
+    jobs = [
+        (n, {**k, **extra}, args.speed, variants, args.window, args.step)
+        for n, k in sequences()
+        if args.only in n
+    ]
     if not jobs:
         raise SystemExit(f"no sequence's name contains {args.only!r}")
     with mp.Pool(2, initializer=limit_threads) as pool:

@@ -143,3 +143,75 @@ def test_written_folder_follows_formats(tmp_path: Path) -> None:
     np.testing.assert_array_equal(table.columns["frame"], np.arange(n))
     np.testing.assert_allclose(table.joint("hand"), seq.truth.hand, atol=1e-6)
     np.testing.assert_array_equal(table.columns["mark"], seq.truth.mark)
+
+
+def test_the_other_arm_hangs_still_by_default_and_moves_when_asked() -> None:
+    opts = dict(motion="reach", seed=0, noise=0.0, flicker=0.0, **{**SMALL, "seconds": 3.0})
+    still = make_sequence(SynthOptions(**opts))
+    moving = make_sequence(SynthOptions(other_arm="moving", **opts))
+    assert all(p.other is None for p in still.poses(still.motion_start_frame) or [])
+    cam = moving.setup.camera
+    hands = []
+    for i in (moving.motion_start_frame, len(moving) - 1):
+        other = (moving.poses(i) or [])[0].other
+        assert other is not None
+        hand_mid = other.wrist + 0.085 * other.hand_dir
+        uv, front = cam.project(hand_mid[None, :])
+        x, y = np.round(uv[0]).astype(int)
+        assert front[0] and 0 <= x < 160 and 0 <= y < 120
+        b, _, r = moving.render(i).astype(int)[y, x]
+        assert r > b + 20  # the other hand's skin is drawn where it is
+        hands.append(hand_mid)
+    # it has moved: the elbow bends and the arm sways (sines of 0.15-0.35 Hz over 3 s)
+    assert np.linalg.norm(hands[1] - hands[0]) > 0.05
+    # and it stays on its own side, clear of the torso (the other shoulder is 0.36 m to the left)
+    t = np.linspace(0.0, 20.0, 400)
+    assert moving.other_motion is not None
+    states = moving.other_motion.states(t)
+    assert (states.upper_dir[:, 1] > 0.1).all()
+    assert (np.einsum("ij,ij->i", states.upper_dir, states.fore_dir) > np.cos(np.radians(85))).all()
+
+
+def test_a_mocap_clip_moves_its_own_other_arm() -> None:
+    bvh = (
+        Path(__file__).resolve().parents[2]
+        / ".."
+        / "shared"
+        / "data"
+        / "mocap"
+        / "cmu_13_29_jumping_jacks_twists.bvh"
+    )
+    seq = make_sequence(
+        SynthOptions(
+            motion="mocap",
+            bvh=str(bvh),
+            other_arm="moving",
+            seconds=3.0,
+            **{k: v for k, v in SMALL.items() if k != "seconds"},
+        )
+    )
+    assert seq.other_motion is not None
+    states = seq.other_motion.states(np.linspace(0.0, 3.0, 91))
+    # jumping jacks: the other arm swings from the side to overhead too
+    assert states.upper_dir[:, 2].min() < -0.7 and states.upper_dir[:, 2].max() > 0.3
+    # on the body's left, as the tracked right arm's other
+    assert np.median(states.upper_dir[:, 1]) > 0.2
+
+
+def test_long_sleeves_cover_the_forearm_but_not_the_hand() -> None:
+    opts = dict(motion="reach", seed=0, noise=0.0, flicker=0.0, **SMALL)
+    bare = make_sequence(SynthOptions(**opts))
+    long = make_sequence(SynthOptions(sleeves="long", **opts))
+    i = len(long) - 1
+    tr = long.truth
+    uv, _ = long.setup.camera.project(
+        np.stack([0.5 * (tr.elbow[i] + tr.wrist[i]), 0.5 * (tr.wrist[i] + tr.hand[i])])
+    )
+    (xf, yf), (xh, yh) = np.round(uv).astype(int)
+    assert 0 <= xf < 160 and 0 <= yf < 120 and 0 <= xh < 160 and 0 <= yh < 120
+    for seq, sleeve in ((bare, False), (long, True)):
+        img = seq.render(i).astype(int)
+        b, _, r = img[yf, xf]
+        assert (b > r + 20) if sleeve else (r > b + 20)  # the sleeve is the shirt's blue
+        b, _, r = img[yh, xh]
+        assert r > b + 20  # the hand stays bare

@@ -40,6 +40,18 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--width", type=int, default=640, help="image width, pixels")
     p.add_argument("--height", type=int, default=480, help="image height, pixels")
     p.add_argument("--side", choices=("right", "left"), default="right", help="which arm is tracked")
+    p.add_argument(
+        "--other-arm",
+        choices=("still", "moving"),
+        default="still",
+        help="the other arm hangs still or moves (a mocap clip's own other arm; else a slow sway)",
+    )
+    p.add_argument(
+        "--sleeves",
+        choices=("short", "long"),
+        default="short",
+        help="bare forearms, or long sleeves of the shirt's colour down to the wrists",
+    )
     p.add_argument("--camera-distance", type=float, default=1.3, help="camera to shoulder distance, m")
     p.add_argument("--camera-tilt", type=float, default=30.0, help="camera looks down by this, degrees")
     p.add_argument("--hfov", type=float, default=65.0, help="horizontal field of view, degrees")
@@ -122,6 +134,8 @@ def run(args: argparse.Namespace) -> int:
         camera_azimuth_deg=args.camera_azimuth,
         side=args.side,
         wrist_bend_deg=args.wrist_bend,
+        other_arm=args.other_arm,
+        sleeves=args.sleeves,
     )
     t0 = time.perf_counter()
     seq = make_sequence(opts)

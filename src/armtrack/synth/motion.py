@@ -786,6 +786,36 @@ def mocap_motion(
     return FunctionMotion(fn(np.zeros(1)), fn)
 
 
+def idle_arm_motion(side_sign: float, *, speed: float, rng: np.random.Generator) -> Motion:
+    """The other arm of a person busy with the tracked one: it sways forward and back from the
+    shoulder and bends and straightens at the elbow (sums of slow sines, 0.15 to 0.35 Hz of
+    natural time), eased in from rest.
+
+    ``side_sign`` is the *tracked* arm's (:attr:`ArmShape.side_sign`); the other arm lies on the
+    opposite side and is abducted away from the body so that it clears the torso.
+    """
+    out = -side_sign  # the other arm's outward direction along y
+    f = rng.uniform(0.15, 0.35, 3)
+    ph = rng.uniform(0.0, 2.0 * math.pi, 4)
+
+    def fn(t: FloatArray) -> ArmStates:
+        x = ease_in(speed * np.maximum(t, 0.0), MOCAP_EASE_S)
+        w = 2.0 * math.pi * x
+        swing = math.radians(20.0) * np.sin(f[0] * w + ph[0]) + math.radians(8.0) * np.sin(f[1] * w + ph[1])
+        abduct = math.radians(12.0) + math.radians(5.0) * np.sin(f[1] * w + ph[2])
+        flex = math.radians(45.0) + math.radians(35.0) * np.sin(f[2] * w + ph[3])
+        up = np.stack(
+            [np.sin(swing) * np.cos(abduct), out * np.sin(abduct), -np.cos(swing) * np.cos(abduct)], axis=1
+        )
+        # the forearm bends forward, in the plane of the upper arm and the forward axis
+        fwd = np.array([1.0, 0.0, 0.0]) - up[:, :1] * up
+        fwd = _unit(fwd)
+        fo = np.cos(flex)[:, None] * up + np.sin(flex)[:, None] * fwd
+        return ArmStates(up, fo, fo.copy(), np.full(len(x), -1, dtype=np.int64))
+
+    return FunctionMotion(fn(np.zeros(1)), fn)
+
+
 # ---------------------------------------------------------------------------- events
 def random_pose(
     shape: ArmShape, camera: Camera, rng: np.random.Generator, *, away_from: FloatArray, max_bend_rad: float

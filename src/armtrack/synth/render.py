@@ -19,7 +19,18 @@ from numpy.typing import NDArray
 from armtrack.geometry.arm import ArmShape
 from armtrack.geometry.camera import Camera
 from armtrack.synth.primitives import Primitive, any_hit, nearest_hit
-from armtrack.synth.scene import ALBEDO_BGR, Lighting, Room, arm_primitives, room_hit, static_body
+from armtrack.synth.scene import (
+    ALBEDO_BGR,
+    SKIN,
+    SLEEVE,
+    Lighting,
+    Room,
+    arm_primitives,
+    other_arm_primitives,
+    other_shoulder,
+    room_hit,
+    static_body,
+)
 
 FloatArray = NDArray[np.float64]
 F32Array = NDArray[np.float32]
@@ -38,12 +49,23 @@ class RenderOptions:
 
 
 @dataclass(frozen=True, eq=False)
-class ArmPose3d:
-    """What the renderer needs of the tracked arm at one instant: joint centres and hand direction (3,)."""
+class OtherArm3d:
+    """The other arm at one instant, where it moves: joint centres and hand direction (3,)."""
 
     elbow: FloatArray
     wrist: FloatArray
     hand_dir: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class ArmPose3d:
+    """What the renderer needs of the tracked arm at one instant: joint centres and hand direction
+    (3,); and of the other arm where it moves (None: it hangs still, drawn with the body)."""
+
+    elbow: FloatArray
+    wrist: FloatArray
+    hand_dir: FloatArray
+    other: OtherArm3d | None = None
 
 
 class Renderer:
@@ -65,6 +87,9 @@ class Renderer:
         options: RenderOptions | None = None,
         lighting: Lighting | None = None,
         room: Room | None = None,
+        *,
+        other_arm_moves: bool = False,
+        long_sleeves: bool = False,
     ):
         options = options if options is not None else RenderOptions()
         lighting = lighting if lighting is not None else Lighting()
@@ -79,7 +104,10 @@ class Renderer:
         # one ray per pixel through the lens model: computed once per sequence
         self.rays = camera.rays_world(np.stack([cols.ravel(), rows.ravel()], axis=1)).reshape(h, w, 3)
         self.origin = camera.position.copy()
-        self.body = static_body(shape)
+        #: Without the other arm where it moves: that is drawn per frame, with the tracked arm.
+        self.forearm = SLEEVE if long_sleeves else SKIN
+        self.body = static_body(shape, other_arm=not other_arm_moves, forearm=self.forearm)
+        self.other_shoulder = other_shoulder(shape)
         self._cast_static(room)
         self._ref_dist = float(np.linalg.norm(self.light - shape.shoulder_world))
 
@@ -132,7 +160,9 @@ class Renderer:
 
     # ------------------------------------------------------------------ the arm
     def _arm_prims(self, pose: ArmPose3d) -> list[Primitive]:
-        return arm_primitives(self.shape, self.shape.shoulder_world, pose.elbow, pose.wrist, pose.hand_dir)
+        return arm_primitives(
+            self.shape, self.shape.shoulder_world, pose.elbow, pose.wrist, pose.hand_dir, forearm=self.forearm
+        )
 
     def _bbox(self, prims: list[Primitive]) -> tuple[int, int, int, int]:
         """Pixel box (x0, y0, x1, y1), exclusive ends, holding the projection of ``prims``."""
@@ -163,20 +193,43 @@ class Renderer:
                 out.append(p)
         return out
 
+    def _other_prims(self, pose: ArmPose3d) -> list[Primitive]:
+        o = pose.other
+        if o is None:
+            return []
+        return other_arm_primitives(self.other_shoulder, o.elbow, o.wrist, o.hand_dir, forearm=self.forearm)
+
     def _arm_layer(self, pose: ArmPose3d, frame: F32Array) -> None:
-        """Draw the arm and its shadow into ``frame`` (H, W, 3) float32 in place."""
+        """Draw the arm (and the other arm where it moves) and their shadows into ``frame``
+        (H, W, 3) float32 in place."""
         prims = self._arm_prims(pose)
-        # the arm's shadow on the room and the body
+        other = self._other_prims(pose)
+        # the arms' shadows on the room and the body
         if self.options.shadows:
-            self._arm_shadow(prims, frame)
+            self._arm_shadow([prims, other] if other else [prims], frame)
+        depth = self.t_static
+        if other:
+            depth = self.t_static.copy()
+            self._draw(other, prims + other, frame, depth)
+        self._draw(prims, prims + other, frame, depth)
+
+    def _draw(
+        self, prims: list[Primitive], casters: list[Primitive], frame: F32Array, depth: FloatArray
+    ) -> None:
+        """Draw ``prims`` where they lie in front of ``depth`` (H, W), which is updated there;
+        ``casters`` (with the body near them) may shadow them."""
         x0, y0, x1, y1 = self._bbox(prims)
         if x1 <= x0 or y1 <= y0:
             return
         rays = self.rays[y0:y1, x0:x1].reshape(-1, 3)
         t, n, mat = nearest_hit(prims, self.origin, rays)
-        front = t < self.t_static[y0:y1, x0:x1].ravel()
+        front = t < depth[y0:y1, x0:x1].ravel()
         if not np.any(front):
             return
+        if depth is not self.t_static:
+            window = depth[y0:y1, x0:x1].reshape(-1)
+            window[front] = t[front]
+            depth[y0:y1, x0:x1] = window.reshape(y1 - y0, x1 - x0)
         t, n, mat, rays = t[front], n[front], mat[front], rays[front]
         pts = self.origin + rays * t[:, None]
         albedo = ALBEDO_BGR[mat]
@@ -185,7 +238,7 @@ class Renderer:
             to_light = self.light - pts
             dist = np.linalg.norm(to_light, axis=1)
             centre, radius = self._arm_bound(prims)
-            occ = self._occluders(self.body, centre, radius) + prims
+            occ = self._occluders(self.body, centre, radius) + casters
             visible = ~any_hit(occ, pts, to_light / dist[:, None], dist)
         amb, dif = self._shade(pts, n, albedo, visible)
         patch = frame[y0:y1, x0:x1].reshape(-1, 3)
@@ -201,27 +254,45 @@ class Renderer:
         centre = 0.5 * (lo + hi)
         return centre, float(np.max(np.linalg.norm(centres - centre, axis=1) + radii))
 
-    def _arm_shadow(self, prims: list[Primitive], frame: F32Array) -> None:
+    def _shadowed(
+        self, prims: list[Primitive]
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp], tuple[int, int, int, int]] | None:
+        """Rows and columns of the static points that ``prims`` shadow, and the box (r0, r1, c0,
+        c1, exclusive ends) of the points tested (None: none shadowed)."""
         centre, radius = self._arm_bound(prims)
         to_c = centre - self.light
         dist_c = float(np.linalg.norm(to_c))
         if dist_c <= radius:
-            return
+            return None
         cos_cone = np.sqrt(1.0 - (radius / dist_c) ** 2)
         cand = (self.light_dirs @ (to_c / dist_c).astype(np.float32)) > cos_cone
         cand &= self.light_dist > dist_c - radius
         rows, cols = np.nonzero(cand)
         if len(rows) == 0:
-            return
+            return None
         pts = self.pts_static[rows, cols]
         dirs = -self.light_dirs[rows, cols].astype(float)
         shadow = any_hit(prims, pts, dirs, self.light_dist[rows, cols])
         if not np.any(shadow):
+            return None
+        return (
+            rows[shadow],
+            cols[shadow],
+            (int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1),
+        )
+
+    def _arm_shadow(self, groups: list[list[Primitive]], frame: F32Array) -> None:
+        """Take the light off the static points that any group of primitives shadows (each
+        group is culled by its own bounding sphere)."""
+        hits = [h for h in (self._shadowed(g) for g in groups) if h is not None]
+        if not hits:
             return
-        r0, r1 = rows.min(), rows.max() + 1
-        c0, c1 = cols.min(), cols.max() + 1
+        rows = np.concatenate([h[0] for h in hits])
+        cols = np.concatenate([h[1] for h in hits])
+        r0, r1 = min(h[2][0] for h in hits), max(h[2][1] for h in hits)
+        c0, c1 = min(h[2][2] for h in hits), max(h[2][3] for h in hits)
         mask = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
-        mask[rows[shadow] - r0, cols[shadow] - c0] = 1.0
+        mask[rows - r0, cols - c0] = 1.0
         # a real light has some size: soften the hard point-light edge
         soft = self.options.shadow_softness_px
         pad = int(np.ceil(3 * soft)) if soft > 0 else 0

@@ -48,8 +48,10 @@ def _v(x: float, y: float, z: float) -> FloatArray:
     return np.array([x, y, z], dtype=float)
 
 
-def static_body(shape: ArmShape) -> list[Primitive]:
-    """The person without the tracked arm: torso, hips, legs, neck, head, the other arm."""
+def static_body(shape: ArmShape, *, other_arm: bool = True, forearm: int = SKIN) -> list[Primitive]:
+    """The person without the tracked arm: torso, hips, legs, neck, head and, with
+    ``other_arm``, the other arm hanging at the side (without it, the arm is drawn per frame:
+    :func:`other_arm_primitives`), its forearm of material ``forearm``."""
     s = shape.shoulder_world
     m = -shape.side_sign  # +1: the midline is toward +y
     c = 0.18 * m
@@ -71,16 +73,13 @@ def static_body(shape: ArmShape) -> list[Primitive]:
         Sphere(p(0.08, c + 0.03, 0.245), 0.011, HAIR),  # eyes: a hint of a face
         Sphere(p(0.08, c - 0.03, 0.245), 0.011, HAIR),
     ]
-    # other arm hanging at the side, slightly bent
-    sh_o = p(0.0, o, 0.0)
-    el_o = p(-0.02, o + 0.04 * m, -0.29)
-    wr_o = p(0.09, o + 0.03 * m, -0.53)
-    fo_o = (wr_o - el_o) / np.linalg.norm(wr_o - el_o)
-    prims += [
-        RoundCone(sh_o, el_o, 0.05, 0.04, SLEEVE),
-        RoundCone(el_o, wr_o, 0.038, 0.027, SKIN),
-        ellipsoid_along(wr_o + 0.085 * fo_o, fo_o, _v(1.0, 0.0, 0.0), (0.09, 0.045, 0.016), SKIN),
-    ]
+    if other_arm:
+        # hanging at the side, slightly bent
+        sh_o = other_shoulder(shape)
+        el_o = p(-0.02, o + 0.04 * m, -0.29)
+        wr_o = p(0.09, o + 0.03 * m, -0.53)
+        fo_o = (wr_o - el_o) / np.linalg.norm(wr_o - el_o)
+        prims += other_arm_primitives(sh_o, el_o, wr_o, fo_o, _v(1.0, 0.0, 0.0), forearm=forearm)
     # legs down to the floor
     floor = -SHOULDER_HEIGHT_M
     for dy in (-0.09, 0.09):
@@ -97,8 +96,45 @@ def static_body(shape: ArmShape) -> list[Primitive]:
     return prims
 
 
+#: The other arm's segment lengths (shoulder to elbow, elbow to wrist, wrist to hand tip), metres.
+OTHER_ARM_LENGTHS = (0.29, 0.26, 0.175)
+
+
+def other_shoulder(shape: ArmShape) -> FloatArray:
+    """The other arm's shoulder joint, world frame."""
+    return shape.shoulder_world + _v(0.0, -0.36 * shape.side_sign, 0.0)
+
+
+def other_arm_primitives(
+    shoulder: FloatArray,
+    elbow: FloatArray,
+    wrist: FloatArray,
+    hand_dir: FloatArray,
+    palm_side: FloatArray | None = None,
+    *,
+    forearm: int = SKIN,
+) -> list[Primitive]:
+    """The other (untracked) arm: plain cones and a flat hand, joint centres in the world frame;
+    the hand is broad along ``palm_side`` (default: level, square to the hand's direction), the
+    forearm of material ``forearm`` (bare skin, or a long sleeve)."""
+    side = np.cross(hand_dir, _v(0.0, 0.0, 1.0)) if palm_side is None else palm_side
+    if float(np.linalg.norm(side)) < 1e-6:
+        side = _v(1.0, 0.0, 0.0)
+    return [
+        RoundCone(shoulder, elbow, 0.05, 0.04, SLEEVE),
+        RoundCone(elbow, wrist, 0.038, 0.027, forearm),
+        ellipsoid_along(wrist + 0.085 * hand_dir, hand_dir, side, (0.09, 0.045, 0.016), SKIN),
+    ]
+
+
 def arm_primitives(
-    shape: ArmShape, shoulder: FloatArray, elbow: FloatArray, wrist: FloatArray, hand_dir: FloatArray
+    shape: ArmShape,
+    shoulder: FloatArray,
+    elbow: FloatArray,
+    wrist: FloatArray,
+    hand_dir: FloatArray,
+    *,
+    forearm: int = SKIN,
 ) -> list[Primitive]:
     """The tracked arm as the renderer sees it: rounded, bulging segments and a flat hand with a thumb.
 
@@ -108,6 +144,8 @@ def arm_primitives(
         Joint centres, world frame, metres.
     hand_dir : (3,) array
         Unit direction from the wrist to the hand tip (which lies at ``hand_length`` along it).
+    forearm : int
+        The forearm's material: bare skin, or a long sleeve (``SLEEVE``).
     """
     r_s, r_e = shape.upper_arm_diameter[0] / 2, shape.upper_arm_diameter[1] / 2
     r_fe, r_fw = shape.forearm_diameter[0] / 2, shape.forearm_diameter[1] / 2
@@ -128,9 +166,9 @@ def arm_primitives(
         ellipsoid_along(
             shoulder + 0.45 * l1 * up, up, palm, (0.33 * l1, 1.08 * (r_s + r_e) / 2, r_s * 0.98), SLEEVE
         ),
-        RoundCone(elbow, wrist, 0.92 * r_fe, 0.9 * r_fw, SKIN),
+        RoundCone(elbow, wrist, 0.92 * r_fe, 0.9 * r_fw, forearm),
         # forearm muscles bulge just below the elbow
-        ellipsoid_along(elbow + 0.3 * l2 * fo, fo, thumb_side, (0.3 * l2, 1.05 * r_fe, 0.9 * r_fe), SKIN),
+        ellipsoid_along(elbow + 0.3 * l2 * fo, fo, thumb_side, (0.3 * l2, 1.05 * r_fe, 0.9 * r_fe), forearm),
         ellipsoid_along(
             wrist + 0.5 * lh * hand_dir, hand_dir, thumb_side, (0.5 * lh, hand_w, 0.35 * hand_w), SKIN
         ),

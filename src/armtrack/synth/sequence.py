@@ -29,6 +29,7 @@ from armtrack.synth.motion import (
     CutMotion,
     LeaveMotion,
     Motion,
+    idle_arm_motion,
     joints_from_states,
     mocap_motion,
     out_of_view_pose,
@@ -38,11 +39,14 @@ from armtrack.synth.motion import (
     repeat_motion,
     wave_motion,
 )
-from armtrack.synth.render import ArmPose3d, Renderer, RenderOptions
+from armtrack.synth.render import ArmPose3d, OtherArm3d, Renderer, RenderOptions
+from armtrack.synth.scene import OTHER_ARM_LENGTHS, other_shoulder
 
 FloatArray = NDArray[np.float64]
 
 MOTIONS = ("reach", "repeat", "wave", "mocap")
+OTHER_ARM = ("still", "moving")
+SLEEVES = ("short", "long")
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,11 @@ class SynthOptions:
     side: str = "right"
     wrist_bend_deg: float = 12.0
     exposure: float = 0.5
+    #: ``still``: the other arm hangs at the side; ``moving``: it moves (a mocap clip's own other
+    #: arm; for the other motions a slow sway and bend at the elbow).
+    other_arm: str = "still"
+    #: ``short``: bare forearms; ``long``: sleeves to the wrists, of the shirt's colour.
+    sleeves: str = "short"
     arm: ArmShape | None = None
 
     def validate(self) -> None:
@@ -106,6 +115,10 @@ class SynthOptions:
             raise UserError(f"synth: bvh_fps out of range, got {self.bvh_fps}")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
             raise UserError(f"synth: jpeg quality must be in 1..100, got {self.jpeg_quality}")
+        if self.other_arm not in OTHER_ARM:
+            raise UserError(f"synth: other_arm must be one of {', '.join(OTHER_ARM)}, got {self.other_arm!r}")
+        if self.sleeves not in SLEEVES:
+            raise UserError(f"synth: sleeves must be one of {', '.join(SLEEVES)}, got {self.sleeves!r}")
         if self.side not in ("right", "left"):
             raise UserError(f"synth: side must be 'right' or 'left', got {self.side!r}")
         for name, at in (("cut_at", self.cut_at), ("leave_at", self.leave_at)):
@@ -159,6 +172,19 @@ def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera) -> Motion:
     return motion
 
 
+def build_other_motion(opts: SynthOptions, shape: ArmShape) -> Motion | None:
+    """The other arm's motion where it moves (None: it hangs still), seeded by ``opts.seed``."""
+    if opts.other_arm == "still":
+        return None
+    if opts.motion == "mocap":
+        assert opts.bvh is not None
+        clip = load_bvh(opts.bvh, fps=opts.bvh_fps)
+        other = ArmShape(side="left" if shape.side == "right" else "right")
+        bend = math.radians(opts.wrist_bend_deg)
+        return mocap_motion(clip, other, speed=opts.speed, start_time_s=opts.start_time, max_bend_rad=bend)
+    return idle_arm_motion(shape.side_sign, speed=opts.speed, rng=np.random.default_rng([opts.seed, 4]))
+
+
 class Sequence:
     """A synthetic sequence: setup and truth at once, frames rendered lazily and deterministically."""
 
@@ -177,6 +203,7 @@ class Sequence:
             fps=opts.fps,
         )
         self.motion = build_motion(opts, shape, camera)
+        self.other_motion = build_other_motion(opts, shape)
         self.n_background = opts.background_frames
         self.n_hold = int(round(opts.hold_s * opts.fps))
         self.n_motion = int(round(opts.seconds * opts.fps))
@@ -218,7 +245,13 @@ class Sequence:
             options = RenderOptions(
                 shadows=o.shadows, noise=o.noise, flicker=o.flicker, jpeg_quality=o.jpeg_quality
             )
-            self._renderer = Renderer(self.setup.camera, self.setup.arm, options)
+            self._renderer = Renderer(
+                self.setup.camera,
+                self.setup.arm,
+                options,
+                other_arm_moves=self.other_motion is not None,
+                long_sleeves=o.sleeves == "long",
+            )
         return self._renderer
 
     def poses(self, i: int) -> list[ArmPose3d] | None:
@@ -233,7 +266,16 @@ class Sequence:
         t = self._motion_time(i + offsets)
         states = self._states(t)
         joints = joints_from_states(self.setup.arm, states)
-        return [ArmPose3d(joints.elbow[k], joints.wrist[k], states.hand_dir[k]) for k in range(len(t))]
+        others: list[OtherArm3d | None] = [None] * len(t)
+        if self.other_motion is not None:
+            o = self.other_motion.states(np.maximum(t, 0.0))
+            lu, lf, lh = OTHER_ARM_LENGTHS
+            elbow = other_shoulder(self.setup.arm)[None, :] + lu * o.upper_dir
+            wrist = elbow + lf * o.fore_dir
+            others = [OtherArm3d(elbow[k], wrist[k], o.hand_dir[k]) for k in range(len(t))]
+        return [
+            ArmPose3d(joints.elbow[k], joints.wrist[k], states.hand_dir[k], others[k]) for k in range(len(t))
+        ]
 
     def render(self, i: int) -> NDArray[np.uint8]:
         """Frame ``i`` as (H, W, 3) uint8 BGR; the same seed and index always give the same pixels."""
