@@ -45,6 +45,7 @@ from armtrack.geometry.arm import (
     ArmChart,
     ArmPose,
     ArmShape,
+    JointPositions,
     joint_angles,
     joint_positions,
     joint_positions_with_jacobian,
@@ -54,10 +55,17 @@ from armtrack.geometry.arm import (
     tangent_basis,
 )
 from armtrack.geometry.camera import Camera
+from armtrack.geometry.outline import cone_outline
 from armtrack.geometry.setup import Setup
 from armtrack.tracking.acquire import AcquireOptions, mirror_poses, propose_poses, tip_poses
 from armtrack.tracking.result import FrameResult
-from armtrack.vision.background import BackgroundLearner, BackgroundModel, BackgroundOptions, classify
+from armtrack.vision.background import (
+    BackgroundLearner,
+    BackgroundModel,
+    BackgroundOptions,
+    Foreground,
+    classify,
+)
 from armtrack.vision.colour import ColourOptions, LimbColours, learn_limb_colours, limb_mask, skin_colours
 from armtrack.vision.sampling import BlurLevel, blur_level, effective_sigma, sample
 
@@ -138,6 +146,11 @@ class TrackerOptions:
     #: of the body of the forearm's colours (the hand over the other hand), the tip reaches at
     #: least that far (as it does where the blob runs out of the image).
     tip_into_body: bool = False
+    #: Where the forearm is sleeved (its colours are not the hand's: fewer than this share of its
+    #: pixels at the start have the hand's colours), the hand tip is sought in a mask of the
+    #: hand's own colours, which tells a bare hand from a sleeve and a shirt of one colour
+    #: (None: always in the forearm's mask).
+    hand_colours_below: float | None = 0.5
     #: Standard deviation of a searched tip, pixels.
     search_sigma_px: float = 4.0
     #: Chi-square gate (2 degrees of freedom) of a searched tip against the prediction.
@@ -206,6 +219,10 @@ class Tracker:
         #: and, per pyramid factor, the part of it each limb's colour model accepts.
         self._body_pixels: NDArray[np.uint8] | None = None
         self._body: dict[int, _BodyLevel] | None = None
+        #: The hand's own colours where the forearm is sleeved (``hand_colours_below``), and,
+        #: per pyramid factor, the rest of the body that has them.
+        self._hand: LimbColours | None = None
+        self._hand_body: dict[int, _BodyLevel] | None = None
         #: A pose to start from at the next frame (:meth:`start_at`).
         self._pending_start: ArmPose | None = None
         compile_kernels(self.setup, self.options)
@@ -345,7 +362,9 @@ class Tracker:
             masks = [fg.mask, limb_mask(fg.ycc, fg.mask, skin_colours())]
         else:
             masks = [fg.mask, fg.mask]
-        found_masks = (masks[0], masks[1])
+        if colours is not None and self._hand is not None:
+            masks.append(limb_mask(fg.ycc, fg.mask, self._hand))
+        found_masks = tuple(masks)
         levels = _Levels(lambda roi: found_masks, opts.levels, full, full)
         coarse_u, coarse_f = levels.get(0)
         proposals = propose_poses(
@@ -442,6 +461,7 @@ class Tracker:
                 m = np.asarray(cv2.erode(m, np.ones((5, 5), np.uint8)), dtype=np.uint8)
             masks.append(m)
         upper, fore = learn_limb_colours(frame_bgr, fg, masks, self.options.colour)
+        self._learn_hand(frame_bgr, fg_full, joints)
         # without both limbs' outlines, the rest of the foreground is not known to be body
         if self.options.body_mask and all(p is not None for p in polygons):
             k = 2 * max(self.options.body_margin_px, 0) + 1
@@ -453,7 +473,40 @@ class Tracker:
             ambiguous = (limb_mask(fg_full.ycc, body, upper), limb_mask(fg_full.ycc, body, fore))
             self._body_pixels = body
             self._body = {f: _BodyLevel(ambiguous, f) for f in self.options.levels}
+            if self._hand is not None:
+                hand_amb = (limb_mask(fg_full.ycc, body, self._hand),)
+                self._hand_body = {f: _BodyLevel(hand_amb, f) for f in self.options.levels}
         return upper, fore
+
+    def _learn_hand(self, frame_bgr: NDArray[np.uint8], fg: Foreground, joints: JointPositions) -> None:
+        """The hand's own colours, where the forearm at ``joints`` is sleeved: kept only where
+        fewer than ``hand_colours_below`` of the forearm's pixels (short of the wrist) have them."""
+        self._hand = None
+        below = self.options.hand_colours_below
+        if below is None or self.options.colour is None:
+            return
+        shape = self.setup.arm
+        r_w = shape.forearm_diameter[1] / 2.0
+        parts = []
+        for start, end, r0 in (
+            (joints.elbow, joints.wrist, shape.forearm_diameter[0] / 2.0),
+            (joints.wrist, joints.hand, r_w),
+        ):
+            outline = cone_outline(self.camera, start, end, r0, r_w, edge_points=12, cap_points=12)
+            m: NDArray[np.uint8] = np.zeros(fg.mask.shape, np.uint8)
+            if not outline.ok or not np.isfinite(outline.polygon()).all():
+                return
+            cv2.fillPoly(m, [np.round(outline.polygon() * 4).astype(np.int32)], 1, shift=2)
+            parts.append(np.asarray(cv2.erode(m, np.ones((5, 5), np.uint8)), dtype=np.uint8) & fg.mask)
+        fore_only, hand = parts
+        fore_only = fore_only & (1 - hand)
+        if int(fore_only.sum()) < 20 or int(hand.sum()) < 20:
+            return
+        # the hand against the rest of the foreground, the sleeve included
+        (colours,) = learn_limb_colours(frame_bgr, fg.mask, [hand], self.options.colour)
+        kept = limb_mask(fg.ycc, fore_only, colours)
+        if colours.removes_anything and float(kept.sum()) < below * float(fore_only.sum()):
+            self._hand = colours
 
     def _step(self, frame_bgr: NDArray[np.uint8], time_s: float, frame: int, *, first: bool) -> FrameResult:
         assert self._track is not None and self.background is not None
@@ -482,12 +535,14 @@ class Tracker:
         gain = self._gain if reuse else None
         self._frames_since_gain = self._frames_since_gain + 1 if reuse else 1
 
-        def make_masks(roi: tuple[int, int, int, int]) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+        def make_masks(roi: tuple[int, int, int, int]) -> tuple[NDArray[np.uint8], ...]:
             fg = classify(self.background, frame_bgr, roi=roi, gain=gain)  # type: ignore[arg-type]
             self._gain = fg.gain
             if track.colours is None:
                 return fg.mask, fg.mask
             upper, fore = (limb_mask(fg.ycc, fg.mask, c) for c in track.colours)
+            if self._hand is not None:
+                return upper, fore, limb_mask(fg.ycc, fg.mask, self._hand)
             return upper, fore
 
         levels = _Levels(make_masks, opts.levels, fine, wide)
@@ -748,7 +803,13 @@ class Tracker:
                 # nothing found around the elbow beyond a bent hand's reach: along the axis
                 z_wrist = float(self.camera.world_to_camera(geom.joints.wrist[None, :])[0, 2])
                 full = self.camera.fx * self.setup.arm.hand_length / z_wrist if z_wrist > 0.05 else None
-                found = search_tip(geom, level_f, full_length_px=full, body=body)
+                level_h = levels.hand(level)
+                if level_h is not None and self._hand_body is not None:
+                    hb = self._hand_body.get(levels.factor(level))
+                    h_body = hb.limbs[0][0] if hb is not None and hb.limbs[0] is not None else None
+                    found = search_tip(geom, level_h, full_length_px=full, body=h_body)
+                else:
+                    found = search_tip(geom, level_f, full_length_px=full, body=body)
             if found is not None and np.isfinite(found).all():
                 # gate: a found tip the prediction cannot explain is something else's end
                 j_tip = geom.d_uv_d_angles[-1]
@@ -892,7 +953,7 @@ class _Levels:
 
     def __init__(
         self,
-        make_masks: Callable[[tuple[int, int, int, int]], tuple[NDArray[np.uint8], NDArray[np.uint8]]],
+        make_masks: Callable[[tuple[int, int, int, int]], tuple[NDArray[np.uint8], ...]],
         factors: tuple[int, ...],
         fine_roi: tuple[int, int, int, int],
         wide_roi: tuple[int, int, int, int],
@@ -901,8 +962,9 @@ class _Levels:
         self._factors = factors
         self._rois = (fine_roi, wide_roi)
         self._wide = fine_roi == wide_roi
-        self._masks: dict[bool, tuple[NDArray[np.uint8], NDArray[np.uint8]]] = {}
+        self._masks: dict[bool, tuple[NDArray[np.uint8], ...]] = {}
         self._made: dict[tuple[bool, int], tuple[BlurLevel, BlurLevel]] = {}
+        self._made_hand: dict[tuple[bool, int], BlurLevel | None] = {}
         #: Seconds spent classifying and blurring (the pre-processing stage).
         self.elapsed_s = 0.0
 
@@ -921,13 +983,32 @@ class _Levels:
             roi = self._rois[1] if wide else self._rois[0]
             if wide not in self._masks:
                 self._masks[wide] = self._make(roi)
-            upper, fore = self._masks[wide]
+            upper, fore = self._masks[wide][:2]
             origin = (roi[0], roi[1])
             up = blur_level(upper, factor=f, origin_px=origin)
             fo = up if fore is upper else blur_level(fore, factor=f, origin_px=origin)
             self._made[key] = (up, fo)
             self.elapsed_s += time.perf_counter() - t0
         return self._made[key]
+
+    def hand(self, level: int) -> BlurLevel | None:
+        """The hand's own mask at ``level``, over the rectangle of the limbs' last level made;
+        None where the masks have no hand of its own (a bare forearm)."""
+        self.get(level)
+        wide = self._wide
+        key = (wide, level)
+        if key not in self._made_hand:
+            masks = self._masks[wide]
+            if len(masks) < 3:
+                self._made_hand[key] = None
+            else:
+                t0 = time.perf_counter()
+                roi = self._rois[1] if wide else self._rois[0]
+                self._made_hand[key] = blur_level(
+                    masks[2], factor=self._factors[level], origin_px=(roi[0], roi[1])
+                )
+                self.elapsed_s += time.perf_counter() - t0
+        return self._made_hand[key]
 
     def factor(self, level: int) -> int:
         return self._factors[level]
@@ -937,7 +1018,7 @@ class _BodyLevel:
     """Per limb, the pixels of the rest of the body that its colour model accepts, blurred at
     one pyramid factor over the whole frame, with their bounding box (None: there are none)."""
 
-    def __init__(self, masks: tuple[NDArray[np.uint8], NDArray[np.uint8]], factor: int):
+    def __init__(self, masks: tuple[NDArray[np.uint8], ...], factor: int):
         self.limbs: list[tuple[BlurLevel, tuple[float, float, float, float]] | None] = []
         margin = 3.0 * effective_sigma(factor) + factor
         for m in masks:
