@@ -482,6 +482,7 @@ class Tracker:
         """The hand's own colours, where the forearm at ``joints`` is sleeved: kept only where
         fewer than ``hand_colours_below`` of the forearm's pixels (short of the wrist) have them."""
         self._hand = None
+        self._hand_body = None
         below = self.options.hand_colours_below
         if below is None or self.options.colour is None:
             return
