@@ -96,8 +96,8 @@ def static_body(shape: ArmShape, *, other_arm: bool = True, forearm: int = SKIN)
     return prims
 
 
-#: The other arm's segment lengths (shoulder to elbow, elbow to wrist, wrist to hand tip), metres.
-OTHER_ARM_LENGTHS = (0.29, 0.26, 0.175)
+#: The other arm's segment lengths (shoulder to elbow, elbow to wrist), metres.
+OTHER_ARM_LENGTHS = (0.29, 0.26)
 
 
 def other_shoulder(shape: ArmShape) -> FloatArray:

@@ -23,7 +23,7 @@ from armtrack.geometry.arm import ArmShape
 from armtrack.geometry.camera import Camera
 from armtrack.io.setup import Setup, StartPose, paper_camera, save_setup
 from armtrack.io.track_csv import write_truth
-from armtrack.synth.bvh import load_bvh
+from armtrack.synth.bvh import BvhClip, load_bvh
 from armtrack.synth.motion import (
     ArmStates,
     CutMotion,
@@ -144,8 +144,9 @@ class Truth:
         return len(self.frame)
 
 
-def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera) -> Motion:
-    """The motion of ``opts`` with its events, seeded by ``opts.seed``."""
+def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera, clip: BvhClip | None = None) -> Motion:
+    """The motion of ``opts`` with its events, seeded by ``opts.seed``; a mocap motion plays
+    ``clip`` (loaded from ``opts.bvh`` where not given)."""
     rng = np.random.default_rng([opts.seed, 1])
     bend = math.radians(opts.wrist_bend_deg)
     motion: Motion
@@ -156,8 +157,7 @@ def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera) -> Motion:
     elif opts.motion == "wave":
         motion = wave_motion(shape, speed=opts.speed, max_bend_rad=bend, rng=rng)
     else:
-        assert opts.bvh is not None
-        clip = load_bvh(opts.bvh, fps=opts.bvh_fps)
+        clip = clip if clip is not None else _load_clip(opts)
         motion = mocap_motion(clip, shape, speed=opts.speed, start_time_s=opts.start_time, max_bend_rad=bend)
     ev_rng = np.random.default_rng([opts.seed, 2])
     if opts.cut_at is not None:
@@ -172,13 +172,18 @@ def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera) -> Motion:
     return motion
 
 
-def build_other_motion(opts: SynthOptions, shape: ArmShape) -> Motion | None:
-    """The other arm's motion where it moves (None: it hangs still), seeded by ``opts.seed``."""
+def _load_clip(opts: SynthOptions) -> BvhClip:
+    assert opts.bvh is not None
+    return load_bvh(opts.bvh, fps=opts.bvh_fps)
+
+
+def build_other_motion(opts: SynthOptions, shape: ArmShape, clip: BvhClip | None = None) -> Motion | None:
+    """The other arm's motion where it moves (None: it hangs still), seeded by ``opts.seed``; a
+    mocap motion plays ``clip``'s other arm (loaded from ``opts.bvh`` where not given)."""
     if opts.other_arm == "still":
         return None
     if opts.motion == "mocap":
-        assert opts.bvh is not None
-        clip = load_bvh(opts.bvh, fps=opts.bvh_fps)
+        clip = clip if clip is not None else _load_clip(opts)
         other = ArmShape(side="left" if shape.side == "right" else "right")
         bend = math.radians(opts.wrist_bend_deg)
         return mocap_motion(clip, other, speed=opts.speed, start_time_s=opts.start_time, max_bend_rad=bend)
@@ -202,8 +207,9 @@ class Sequence:
             target_world=tuple(float(v) for v in shape.shoulder_world),  # type: ignore[arg-type]
             fps=opts.fps,
         )
-        self.motion = build_motion(opts, shape, camera)
-        self.other_motion = build_other_motion(opts, shape)
+        clip = _load_clip(opts) if opts.motion == "mocap" else None  # read once for both arms
+        self.motion = build_motion(opts, shape, camera, clip)
+        self.other_motion = build_other_motion(opts, shape, clip)
         self.n_background = opts.background_frames
         self.n_hold = int(round(opts.hold_s * opts.fps))
         self.n_motion = int(round(opts.seconds * opts.fps))
@@ -269,7 +275,7 @@ class Sequence:
         others: list[OtherArm3d | None] = [None] * len(t)
         if self.other_motion is not None:
             o = self.other_motion.states(np.maximum(t, 0.0))
-            lu, lf, lh = OTHER_ARM_LENGTHS
+            lu, lf = OTHER_ARM_LENGTHS
             elbow = other_shoulder(self.setup.arm)[None, :] + lu * o.upper_dir
             wrist = elbow + lf * o.fore_dir
             others = [OtherArm3d(elbow[k], wrist[k], o.hand_dir[k]) for k in range(len(t))]
