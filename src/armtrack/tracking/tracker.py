@@ -456,9 +456,9 @@ class Tracker:
         for poly in polygons:
             m: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
             if poly is not None:
-                cv2.fillPoly(m, [np.round(poly * 4).astype(np.int32)], 1, shift=2)
+                m = _filled(poly, fg.shape)
                 arm |= m
-                m = np.asarray(cv2.erode(m, np.ones((5, 5), np.uint8)), dtype=np.uint8)
+                m = _shrunk(m)
             masks.append(m)
         upper, fore = learn_limb_colours(frame_bgr, fg, masks, self.options.colour)
         self._learn_hand(frame_bgr, fg_full, joints)
@@ -494,11 +494,10 @@ class Tracker:
             (joints.wrist, joints.hand, r_w),
         ):
             outline = cone_outline(self.camera, start, end, r0, r_w, edge_points=12, cap_points=12)
-            m: NDArray[np.uint8] = np.zeros(fg.mask.shape, np.uint8)
-            if not outline.ok or not np.isfinite(outline.polygon()).all():
+            poly = outline.polygon() if outline.ok else None
+            if poly is None or not np.isfinite(poly).all():
                 return
-            cv2.fillPoly(m, [np.round(outline.polygon() * 4).astype(np.int32)], 1, shift=2)
-            parts.append(np.asarray(cv2.erode(m, np.ones((5, 5), np.uint8)), dtype=np.uint8) & fg.mask)
+            parts.append(_shrunk(_filled(poly, fg.mask.shape)) & fg.mask)
         fore_only, hand = parts
         fore_only = fore_only & (1 - hand)
         if int(fore_only.sum()) < 20 or int(hand.sum()) < 20:
@@ -943,6 +942,18 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     model = learner.model(options.background)
     for roi in (None, (1, 1, 7, 7)):
         classify(model, shaded, roi=roi, gain=1.0)
+
+
+def _filled(polygon: FloatArray, shape: tuple[int, ...]) -> NDArray[np.uint8]:
+    """A 0/1 mask of ``shape`` with the image polygon (K, 2) filled at quarter-pixel precision."""
+    m: NDArray[np.uint8] = np.zeros(shape[:2], np.uint8)
+    cv2.fillPoly(m, [np.round(polygon * 4).astype(np.int32)], 1, shift=2)
+    return m
+
+
+def _shrunk(mask: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """A limb's mask eroded by 2 px, so that its colours are learned clear of its outline."""
+    return np.asarray(cv2.erode(mask, np.ones((5, 5), np.uint8)), dtype=np.uint8)
 
 
 class _Levels:
