@@ -178,6 +178,7 @@ def test_setup_size_differs_from_the_video(scene: Scene, capsys: pytest.CaptureF
         (["--fps", "0"], "--fps must be positive"),
         (["--velocity-damping", "-1"], "--velocity-damping must be zero or positive"),
         (["--accel-density", "0"], "--accel-density must be positive"),
+        (["--mirror-check", "-1"], "--mirror-check must be zero (off) or a number of frames"),
     ],
 )
 def test_bad_options(

@@ -62,6 +62,14 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         default=_DEFAULT.dynamics.velocity_damping,
         help="rate at which the joint velocities decay toward rest, 1/s (0 = the paper's random walk)",
     )
+    g.add_argument(
+        "--mirror-check",
+        type=int,
+        default=_DEFAULT.mirror_every or 0,
+        metavar="N",
+        help="every N frames, try the estimate's mirror images in depth and take one that explains clearly "
+        "more of the image (0 = off; 8 was measured: a few points more frames tracked, about 1.5 ms a frame)",
+    )
 
 
 def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
@@ -76,6 +84,8 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             raise UserError(f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}")
     if not args.velocity_damping >= 0:
         raise UserError(f"--velocity-damping must be zero or positive, got {args.velocity_damping}")
+    if args.mirror_check < 0:
+        raise UserError(f"--mirror-check must be zero (off) or a number of frames, got {args.mirror_check}")
     if args.points_per_edge < 1 or args.samples_across < 1:
         raise UserError("--points-per-edge and --samples-across must be at least 1")
     if not 1 <= args.shadow_window <= 31 or args.shadow_window % 2 == 0:
@@ -97,4 +107,5 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             _DEFAULT.dynamics, accel_density=args.accel_density, velocity_damping=args.velocity_damping
         ),
         levels=levels,
+        mirror_every=args.mirror_check or None,
     )

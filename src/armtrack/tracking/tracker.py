@@ -46,6 +46,7 @@ from armtrack.geometry.arm import (
     ArmPose,
     ArmShape,
     JointPositions,
+    angles_from_pose,
     joint_angles,
     joint_positions,
     joint_positions_with_jacobian,
@@ -179,6 +180,16 @@ class TrackerOptions:
     redetect_after: int = 2
     #: At most one such search every this many frames.
     redetect_every: int = 3
+    #: Every this many frames while tracking, the estimate's mirror images (each limb tilted the
+    #: other way in depth, the joints' images kept) whose hand lies at least ``mirror_min_m``
+    #: away are refined against the image, as is the estimate itself from the same loose prior;
+    #: one that then explains more than ``mirror_margin`` contour points more, with no smaller a
+    #: share of its judged points agreeing, replaces the estimate (None: never).
+    mirror_every: int | None = None
+    mirror_min_m: float = 0.1
+    mirror_margin: float = 4.0
+    #: A mirror image taken moves as the estimate did, mirrored (False: from rest).
+    mirror_velocity: bool = True
 
 
 @dataclass
@@ -210,6 +221,7 @@ class Tracker:
         self._track: _Track | None = None
         self._searches = 0
         self._since_redetect = 0
+        self._since_mirror = 0
         self._low_frames = 0
         self._gain: float | None = None
         self._frames_since_gain = 0
@@ -406,6 +418,7 @@ class Tracker:
         colours: tuple[LimbColours, LimbColours] | None,
         *,
         angle_std: float,
+        velocity: FloatArray | None = None,
     ) -> _Track:
         opts = self.options
         cov = np.diag(
@@ -415,6 +428,8 @@ class Tracker:
         )
         mean = np.zeros(N_STATE)
         mean[BIASES] = bias
+        if velocity is not None:
+            mean[VELOCITIES] = velocity
         return _Track(ArmChart.at(pose), Gaussian(mean, cov), time_s, 0, colours)
 
     def _initial_track(self, frame_bgr: NDArray[np.uint8], time_s: float) -> _Track:
@@ -437,6 +452,7 @@ class Tracker:
         self._searches = 0
         self._low_frames = 0
         self._since_redetect = 0
+        self._since_mirror = 0
 
     def _learn_colours(
         self, frame_bgr: NDArray[np.uint8], pose: ArmPose
@@ -586,6 +602,13 @@ class Tracker:
             # a replacement must explain clearly more than the estimate, mirror-image ties included
             floor = max(support * judged + opts.tie_points, opts.reacquire_points)
             redetected = _best_found([f for f in found or [] if f[0] >= floor], floor, opts.tie_points)
+        self._since_mirror += 1
+        mirrored = None
+        if redetected is None and opts.mirror_every is not None and self._since_mirror >= opts.mirror_every:
+            self._since_mirror = 0
+            t5 = time.perf_counter()
+            mirrored = self._mirror_check(chart, post, levels, time_s, track)
+            stage_ms["mirror"] = (time.perf_counter() - t5) * 1e3
         if redetected is not None:
             chart, post, meas = redetected[2].chart, redetected[2].state, redetected[3]
             (support, judged), (up_support, up_judged), (fo_support, fo_judged) = _limb_support(
@@ -593,6 +616,12 @@ class Tracker:
             )
             self._low_frames = 0
             reason = f"found the arm again ({support:.0%} agrees)"
+        elif mirrored is not None:
+            chart, post, meas, gain_points = mirrored
+            (support, judged), (up_support, up_judged), (fo_support, fo_judged) = _limb_support(
+                meas, opts.measurement.points_per_edge
+            )
+            reason = f"took the mirror image ({gain_points:.0f} more contour points agree)"
         else:
             reason = ""
         if judged < 4:
@@ -614,6 +643,62 @@ class Tracker:
         self._track = _Track(chart, post, time_s, track.bad_frames, track.colours)
         status = "lost" if track.bad_frames >= opts.lose_frames else "tracking"
         return self._result(frame, time_s, status, reason, chart, post, meas, stage_ms)
+
+    def _mirror_check(
+        self, chart: ArmChart, post: Gaussian, levels: _Levels, time_s: float, track: _Track
+    ) -> tuple[ArmChart, Gaussian, Measurements, float] | None:
+        """The estimate's mirror image that explains clearly more of the image than the estimate,
+        both refined from the same loose prior (the estimate's own fit is held by the filter's
+        tighter prior, so comparing with it would favour it); None where none does."""
+        opts = self.options
+        arm = self.setup.arm
+        pose, _, _ = pose_from_angles(chart, post.mean[:N_ANGLES])
+        hand = joint_positions(arm, pose).hand
+        cos_limit = math.cos(opts.max_elbow_flexion)
+        others = [
+            p
+            for p in mirror_poses(self.camera, arm, pose)
+            if float(np.linalg.norm(joint_positions(arm, p).hand - hand)) >= opts.mirror_min_m
+            and float(p.upper_dir @ p.fore_dir) >= cos_limit
+        ]
+        if not others:
+            return None
+        bias = post.mean[BIASES]
+        gated = self._gated_tip
+        own = self._refine(pose, time_s, bias, track.colours, levels)
+        result = None
+        if own is not None:
+            own_points = own[3] * own[4]
+            floor = own_points + opts.mirror_margin
+            for p in others:
+                velocity = self._mirrored_velocity(chart, post, p) if opts.mirror_velocity else None
+                refined = self._refine(p, time_s, bias, track.colours, levels, velocity)
+                if refined is None:
+                    continue
+                c_chart, c_post, c_meas, c_support, c_judged = refined
+                # more points, and no smaller a share of them: a limb moved off the flat torso
+                # onto the background is judged at more points without explaining them better
+                if c_support * c_judged > floor and c_support >= max(own[3], opts.accept_support):
+                    floor = c_support * c_judged
+                    result = (c_chart, c_post, c_meas, floor - own_points)
+        self._gated_tip = gated
+        return result
+
+    def _mirrored_velocity(self, chart: ArmChart, post: Gaussian, mirror: ArmPose) -> FloatArray:
+        """The estimate's joint velocities carried over to its mirror image ``mirror``, in the
+        chart at ``mirror``: the pose a moment ahead, mirrored alike."""
+        arm = self.setup.arm
+        dt = 0.02
+        ahead, _, _ = pose_from_angles(chart, post.mean[:N_ANGLES] + dt * post.mean[VELOCITIES])
+        target = joint_positions(arm, mirror)
+
+        def distance(p: ArmPose) -> float:
+            j = joint_positions(arm, p)
+            return float(np.linalg.norm(j.elbow - target.elbow) + np.linalg.norm(j.hand - target.hand))
+
+        ahead_mirror = min(mirror_poses(self.camera, arm, ahead), key=distance)
+        velocity: FloatArray = angles_from_pose(ArmChart.at(mirror), ahead_mirror) / dt
+        return velocity
 
     def _reanchor(
         self,
@@ -653,11 +738,14 @@ class Tracker:
         bias: FloatArray,
         colours: tuple[LimbColours, LimbColours] | None,
         levels: _Levels,
+        velocity: FloatArray | None = None,
     ) -> tuple[ArmChart, Gaussian, Measurements, float, int] | None:
-        """A candidate pose refined against the image from a loose prior around it: its chart,
-        posterior, last measurements and their support (share agreeing, points judged); None
-        where the update fails."""
-        cand = self._fresh_track(pose, time_s, bias, colours, angle_std=self.options.search_angle_std)
+        """A candidate pose refined against the image from a loose prior around it (moving at
+        ``velocity`` in its own chart, else at rest): its chart, posterior, last measurements and
+        their support (share agreeing, points judged); None where the update fails."""
+        cand = self._fresh_track(
+            pose, time_s, bias, colours, angle_std=self.options.search_angle_std, velocity=velocity
+        )
         post, meas, _, _ = self._iterate(cand.chart, cand.state, None, levels)
         if post is None or meas is None:
             return None
