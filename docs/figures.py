@@ -1,6 +1,7 @@
 """Issue-3 figures: track synthetic sequences at the paper's pace and score them.
 
-Run by hand (a few minutes on 2 cores): ``.venv/bin/python docs/figures.py [--speed 0.333]``.
+Run by hand (a few minutes on 2 cores): ``.venv/bin/python docs/figures.py [--speed 0.333]
+[--option name=value ...]`` (``TrackerOptions`` fields, as in ``devset.py``).
 Prints a Markdown table of the evaluation figures per sequence and over all of them.
 """
 
@@ -10,6 +11,8 @@ import argparse
 import json
 import multiprocessing as mp
 from pathlib import Path
+
+from devset import tracker_options
 
 from armtrack.eval.bench import limit_threads, score_synthetic
 from armtrack.synth.sequence import SynthOptions
@@ -36,18 +39,27 @@ SEQUENCES = [
 ]
 
 
-def run(job: tuple[str, dict[str, object], float]) -> tuple[str, dict[str, object]]:
-    name, kwargs, speed = job
-    return name, score_synthetic(SynthOptions(speed=speed, **kwargs)).to_dict()  # type: ignore[arg-type]
+def run(job: tuple[str, dict[str, object], float, list[str]]) -> tuple[str, dict[str, object]]:
+    name, kwargs, speed, assignments = job
+    options = SynthOptions(speed=speed, **kwargs)  # type: ignore[arg-type]
+    return name, score_synthetic(options, tracker_options(assignments)).to_dict()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--speed", type=float, default=1 / 3, help="motion speed factor (1 = natural)")
     ap.add_argument("--json", action="store_true", help="print the per-sequence figures as JSON")
+    ap.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a TrackerOptions field, as devset.py",
+    )
     args = ap.parse_args()
+    tracker_options(args.option)  # a bad option fails here, not in every worker
     with mp.Pool(2, initializer=limit_threads) as pool:
-        results = pool.map(run, [(n, k, args.speed) for n, k in SEQUENCES])
+        results = pool.map(run, [(n, k, args.speed, args.option) for n, k in SEQUENCES])
     if args.json:
         print(json.dumps(dict(results), indent=1))
         return
