@@ -49,13 +49,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--speed", type=float, default=1 / 3, help="motion speed factor (1 = natural)")
     ap.add_argument("--json", action="store_true", help="print the per-sequence figures as JSON")
-    ap.add_argument(
-        "--option",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="a TrackerOptions field, as devset.py",
-    )
+    ap.add_argument("--option", action="append", default=[], help="a TrackerOptions field, name=value")
     args = ap.parse_args()
     tracker_options(args.option)  # a bad option fails here, not in every worker
     with mp.Pool(2, initializer=limit_threads) as pool:

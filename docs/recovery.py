@@ -31,13 +31,7 @@ def run(
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--speed", type=float, default=1.0, help="motion speed factor (1 = natural)")
-    ap.add_argument(
-        "--option",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="a TrackerOptions field, as devset.py",
-    )
+    ap.add_argument("--option", action="append", default=[], help="a TrackerOptions field, name=value")
     args = ap.parse_args()
     tracker_options(args.option)  # a bad option fails here, not in every worker
     jobs = [(kind, seed, args.speed, args.option) for kind in ("cut", "leave") for seed in (0, 1, 2)]
