@@ -670,8 +670,12 @@ class Tracker:
         if own is not None:
             own_points = own[3] * own[4]
             floor = own_points + opts.mirror_margin
+            # the pose a moment ahead and its mirror images, for the velocities carried over
+            dt = 0.02
+            ahead, _, _ = pose_from_angles(chart, post.mean[:N_ANGLES] + dt * post.mean[VELOCITIES])
+            ahead_mirrors = mirror_poses(self.camera, arm, ahead) if opts.mirror_velocity else []
             for p in others:
-                velocity = self._mirrored_velocity(chart, post, p) if opts.mirror_velocity else None
+                velocity = _mirrored_velocity(arm, ahead_mirrors, p, dt) if ahead_mirrors else None
                 refined = self._refine(p, time_s, bias, track.colours, levels, velocity)
                 if refined is None:
                     continue
@@ -683,22 +687,6 @@ class Tracker:
                     result = (c_chart, c_post, c_meas, floor - own_points)
         self._gated_tip = gated
         return result
-
-    def _mirrored_velocity(self, chart: ArmChart, post: Gaussian, mirror: ArmPose) -> FloatArray:
-        """The estimate's joint velocities carried over to its mirror image ``mirror``, in the
-        chart at ``mirror``: the pose a moment ahead, mirrored alike."""
-        arm = self.setup.arm
-        dt = 0.02
-        ahead, _, _ = pose_from_angles(chart, post.mean[:N_ANGLES] + dt * post.mean[VELOCITIES])
-        target = joint_positions(arm, mirror)
-
-        def distance(p: ArmPose) -> float:
-            j = joint_positions(arm, p)
-            return float(np.linalg.norm(j.elbow - target.elbow) + np.linalg.norm(j.hand - target.hand))
-
-        ahead_mirror = min(mirror_poses(self.camera, arm, ahead), key=distance)
-        velocity: FloatArray = angles_from_pose(ArmChart.at(mirror), ahead_mirror) / dt
-        return velocity
 
     def _reanchor(
         self,
@@ -1030,6 +1018,22 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     model = learner.model(options.background)
     for roi in (None, (1, 1, 7, 7)):
         classify(model, shaded, roi=roi, gain=1.0)
+
+
+def _mirrored_velocity(
+    shape: ArmShape, ahead_mirrors: list[ArmPose], mirror: ArmPose, dt: float
+) -> FloatArray:
+    """The estimate's joint velocities carried over to its mirror image ``mirror``, in the chart
+    at ``mirror``: of the mirror images of the pose ``dt`` seconds ahead, the one nearest
+    ``mirror``, differenced."""
+    target = joint_positions(shape, mirror)
+
+    def distance(p: ArmPose) -> float:
+        j = joint_positions(shape, p)
+        return float(np.linalg.norm(j.elbow - target.elbow) + np.linalg.norm(j.hand - target.hand))
+
+    velocity: FloatArray = angles_from_pose(ArmChart.at(mirror), min(ahead_mirrors, key=distance)) / dt
+    return velocity
 
 
 def _filled(polygon: FloatArray, shape: tuple[int, ...]) -> NDArray[np.uint8]:
