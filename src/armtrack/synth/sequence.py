@@ -144,9 +144,9 @@ class Truth:
         return len(self.frame)
 
 
-def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera, clip: BvhClip | None = None) -> Motion:
+def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera, clip: BvhClip | None) -> Motion:
     """The motion of ``opts`` with its events, seeded by ``opts.seed``; a mocap motion plays
-    ``clip`` (loaded from ``opts.bvh`` where not given)."""
+    ``clip``, the one ``opts.bvh`` names (:func:`load_clip`)."""
     rng = np.random.default_rng([opts.seed, 1])
     bend = math.radians(opts.wrist_bend_deg)
     motion: Motion
@@ -157,7 +157,7 @@ def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera, clip: BvhC
     elif opts.motion == "wave":
         motion = wave_motion(shape, speed=opts.speed, max_bend_rad=bend, rng=rng)
     else:
-        clip = clip if clip is not None else _load_clip(opts)
+        assert clip is not None, "a mocap motion needs its clip"
         motion = mocap_motion(clip, shape, speed=opts.speed, start_time_s=opts.start_time, max_bend_rad=bend)
     ev_rng = np.random.default_rng([opts.seed, 2])
     if opts.cut_at is not None:
@@ -172,18 +172,21 @@ def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera, clip: BvhC
     return motion
 
 
-def _load_clip(opts: SynthOptions) -> BvhClip:
+def load_clip(opts: SynthOptions) -> BvhClip | None:
+    """The BVH clip of a mocap motion (None for the other motions), read once for both arms."""
+    if opts.motion != "mocap":
+        return None
     assert opts.bvh is not None
     return load_bvh(opts.bvh, fps=opts.bvh_fps)
 
 
-def build_other_motion(opts: SynthOptions, shape: ArmShape, clip: BvhClip | None = None) -> Motion | None:
+def build_other_motion(opts: SynthOptions, shape: ArmShape, clip: BvhClip | None) -> Motion | None:
     """The other arm's motion where it moves (None: it hangs still), seeded by ``opts.seed``; a
-    mocap motion plays ``clip``'s other arm (loaded from ``opts.bvh`` where not given)."""
+    mocap motion plays the other arm of ``clip`` (:func:`load_clip`)."""
     if opts.other_arm == "still":
         return None
     if opts.motion == "mocap":
-        clip = clip if clip is not None else _load_clip(opts)
+        assert clip is not None, "a mocap motion needs its clip"
         other = ArmShape(side="left" if shape.side == "right" else "right")
         bend = math.radians(opts.wrist_bend_deg)
         return mocap_motion(clip, other, speed=opts.speed, start_time_s=opts.start_time, max_bend_rad=bend)
@@ -207,7 +210,7 @@ class Sequence:
             target_world=tuple(float(v) for v in shape.shoulder_world),  # type: ignore[arg-type]
             fps=opts.fps,
         )
-        clip = _load_clip(opts) if opts.motion == "mocap" else None  # read once for both arms
+        clip = load_clip(opts)
         self.motion = build_motion(opts, shape, camera, clip)
         self.other_motion = build_other_motion(opts, shape, clip)
         self.n_background = opts.background_frames
