@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 FloatArray = NDArray[np.float64]
 
@@ -121,17 +122,40 @@ def information_update(
     ):
         return Update(prior, z_prior, float("nan"), ok=False)
     try:
-        # inputs are checked finite above, so SciPy's own checks are skipped
-        p_factor = cho_factor(prior.cov, lower=True, check_finite=False)
-        info = cho_solve(p_factor, np.eye(n), check_finite=False)
+        eye = np.eye(n)
+        info = _cho_solve_lower(_cho_lower(prior.cov), eye)
         hw = h.T * weights  # (n, m)
         info_post = symmetrise(info + hw @ h)
-        post_factor = cho_factor(info_post, lower=True, check_finite=False)
+        post_factor = _cho_lower(info_post)
     except LinAlgError:
         return Update(prior, z_prior, float("nan"), ok=False)
     b = hw @ z_prior
-    delta = cho_solve(post_factor, b, check_finite=False)
-    cov = symmetrise(cho_solve(post_factor, np.eye(n), check_finite=False))
+    delta = _cho_solve_lower(post_factor, b)
+    cov = symmetrise(_cho_solve_lower(post_factor, eye))
     # z^T S^-1 z = z^T W z - b^T (P^-1 + H^T W H)^-1 b  (matrix inversion lemma)
     nis = float(z_prior @ (weights * z_prior) - b @ delta)
     return Update(Gaussian(prior.mean + delta, cov), z_prior, nis)
+
+
+# LAPACK's Cholesky factor and solve called as SciPy's cho_factor and cho_solve call them, without
+# their checks and batching wrappers (tens of microseconds a call, several calls a frame); the
+# inputs are checked finite by the caller
+def _cho_lower(a: FloatArray) -> FloatArray:
+    """The lower Cholesky factor of a symmetric positive definite ``a`` (upper triangle left as
+    is); LinAlgError where ``a`` is not positive definite."""
+    c, info = dpotrf(a, lower=1, clean=0)
+    if info > 0:
+        raise LinAlgError(f"{info}-th leading minor of the array is not positive definite")
+    if info < 0:
+        raise ValueError(f"illegal value in the {-info}-th argument of dpotrf")
+    factor: FloatArray = c
+    return factor
+
+
+def _cho_solve_lower(factor: FloatArray, b: FloatArray) -> FloatArray:
+    """``x`` with ``a x = b``, given :func:`_cho_lower` of ``a``."""
+    x, info = dpotrs(factor, b, lower=1)
+    if info != 0:
+        raise ValueError(f"illegal value in the {-info}-th argument of dpotrs")
+    out: FloatArray = x
+    return out
