@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -74,18 +75,32 @@ class Dynamics:
         return 1.0 - e1, gain, q_aa, q_av, q_vv
 
     def transition(self, dt: float) -> FloatArray:
-        """(10, 10) state transition over ``dt`` seconds."""
-        decay, gain, _, _, _ = self._gains(dt)
-        f = np.eye(N_STATE)
-        f[ANGLES, VELOCITIES] = np.eye(N_ANGLES) * gain
-        f[VELOCITIES, VELOCITIES] *= decay
-        return f
+        """(10, 10) state transition over ``dt`` seconds (read-only: shared between calls)."""
+        return _transition(self, dt)
 
     def process_cov(self, dt: float) -> FloatArray:
-        """(10, 10) process noise covariance over ``dt`` seconds."""
-        _, _, q_aa, q_av, q_vv = self._gains(dt)
-        block = self.accel_density * np.array([[q_aa, q_av], [q_av, q_vv]])
-        cov = np.zeros((N_STATE, N_STATE))
-        cov[: 2 * N_ANGLES, : 2 * N_ANGLES] = np.kron(block, np.eye(N_ANGLES))
-        cov[BIASES, BIASES] = np.eye(2) * self.bias_density * dt
-        return cov
+        """(10, 10) process noise covariance over ``dt`` seconds (read-only: shared between calls)."""
+        return _process_cov(self, dt)
+
+
+# a camera's frame interval repeats, so each is worked out once (the cache holds a few intervals:
+# a source's timestamps jitter by a few microseconds at most)
+@lru_cache(maxsize=64)
+def _transition(dynamics: Dynamics, dt: float) -> FloatArray:
+    decay, gain, _, _, _ = dynamics._gains(dt)
+    f = np.eye(N_STATE)
+    f[ANGLES, VELOCITIES] = np.eye(N_ANGLES) * gain
+    f[VELOCITIES, VELOCITIES] *= decay
+    f.flags.writeable = False
+    return f
+
+
+@lru_cache(maxsize=64)
+def _process_cov(dynamics: Dynamics, dt: float) -> FloatArray:
+    _, _, q_aa, q_av, q_vv = dynamics._gains(dt)
+    block = dynamics.accel_density * np.array([[q_aa, q_av], [q_av, q_vv]])
+    cov = np.zeros((N_STATE, N_STATE))
+    cov[: 2 * N_ANGLES, : 2 * N_ANGLES] = np.kron(block, np.eye(N_ANGLES))
+    cov[BIASES, BIASES] = np.eye(2) * dynamics.bias_density * dt
+    cov.flags.writeable = False
+    return cov

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -106,7 +107,6 @@ def contour_geometry(
     tip on the forearm's axis; the work is done by the compiled
     :func:`armtrack.estimation.contour_kernel.contour_kernel`.
     """
-    k = options.points_per_edge
     uv, normal, width, d_uv, valid, joints, d_joints, wrist_uv = contour_kernel(
         camera.position,
         camera.world2cam,
@@ -122,10 +122,19 @@ def contour_geometry(
             ]
         ),
         np.asarray(angles, dtype=float),
-        np.linspace(options.upper_span[0], options.upper_span[1], k),
-        np.linspace(options.fore_span[0], options.fore_span[1], k),
+        _span(options.upper_span[0], options.upper_span[1], options.points_per_edge),
+        _span(options.fore_span[0], options.fore_span[1], options.points_per_edge),
     )
     return ContourGeometry(uv, normal, width, d_uv, valid, JointPositions(*joints), d_joints, wrist_uv)
+
+
+@lru_cache(maxsize=16)
+def _span(lo: float, hi: float, points: int) -> FloatArray:
+    """Where along a limb its edge points lie (fractions of its length); read-only, as it is
+    shared between calls (made once rather than twice per update)."""
+    span = np.linspace(lo, hi, points)
+    span.flags.writeable = False
+    return span
 
 
 def outline_polylines(camera: Camera, shape: ArmShape, joints: JointPositions) -> list[FloatArray]:
