@@ -61,9 +61,11 @@ def test_demo_plots_need_out(capsys: pytest.CaptureFixture[str]) -> None:
 
 # ---------------------------------------------------------------------------- bench
 def test_bench_json_times_every_stage(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "--json", "--frames", "20", "--warmup", "2"]) == 0
+    assert main(["bench", "--json", "--frames", "20", "--warmup", "2", "--repeat", "2"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert r["frames"] == 20 and r["warmup"] == 2 and r["background_frames"] == 40
+    # the same frames tracked twice; the figures are the faster run's
+    assert len(r["fps_runs"]) == 2 and r["fps"] == max(r["fps_runs"])
     assert (r["width"], r["height"]) == (640, 480)
     assert r["fps"] > 0
     # fps is frames over the summed per-frame times: the reciprocal of the mean.
@@ -81,6 +83,11 @@ def test_bench_json_times_every_stage(capsys: pytest.CaptureFixture[str]) -> Non
 def test_bench_rejects_too_short_seconds(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "--frames", "100", "--seconds", "1"]) == 2
     assert "fewer than --warmup 10 + --frames 100" in capsys.readouterr().err
+
+
+def test_bench_rejects_no_repeat(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "--repeat", "0"]) == 2
+    assert "--repeat must be at least 1, got 0" in capsys.readouterr().err
 
 
 # ---------------------------------------------------------------------------- sweep logic

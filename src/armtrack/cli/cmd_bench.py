@@ -44,6 +44,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument("--seed", type=int, default=0, help="bench: random seed of the sequence")
     p.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="bench: track the same frames this many times and report the fastest run (the tracks "
+        "are the same; on a shared machine the slower runs were disturbed)",
+    )
+    p.add_argument(
         "--in-process",
         action="store_true",
         help="bench: measure in this process (cv2.setNumThreads(1) only) instead of a subprocess "
@@ -100,12 +107,13 @@ def _run_bench(args: argparse.Namespace, tracker_options: Any) -> int:
         seed=args.seed,
         width=args.width,
         height=args.height,
+        repeat=args.repeat,
     )
     opts.validate()
     t0 = time.perf_counter()
     if args.in_process:
         n_bg = opts.synth_options().background_frames
-        bar = _progress_bar(2 * (n_bg + opts.warmup + opts.frames), "bench")
+        bar = _progress_bar((1 + opts.repeat) * (n_bg + opts.warmup + opts.frames), "bench")
 
         def progress(stage: str, done: int, total: int) -> None:
             if bar is not None:
@@ -142,6 +150,11 @@ def _bench_table(r: Any, wall_s: float) -> str:
         f"tracker: {r.fps:.0f} frames/s over the whole per-frame path "
         f"(mean {r.frame_ms_mean:.2f} ms, p50 {r.frame_ms_p50:.2f} ms, p95 {r.frame_ms_p95:.2f} ms); "
         f"status tracking on {100 * r.tracked_share:.0f} % of the frames timed",
+    ]
+    if len(r.fps_runs) > 1:
+        runs = ", ".join(f"{f:.0f}" for f in r.fps_runs)
+        lines.append(f"the fastest of {len(r.fps_runs)} runs over the same frames ({runs} frames/s)")
+    lines += [
         "",
         f"{'stage':<14}{'mean ms':>9}",
         f"{'-' * 14}{'-' * 9:>9}",

@@ -196,6 +196,10 @@ class BenchOptions:
         Motion duration of the sequence, s; None: just long enough for the frames.
     speed : float
         Time scale of the motion (1/3 is the paper's pace).
+    repeat : int
+        Times the same frames are tracked, each time by a new tracker; the figures are those of
+        the fastest run (on a shared machine the others were slowed by other work: the tracks
+        are the same every time).
     """
 
     frames: int = 300
@@ -206,9 +210,12 @@ class BenchOptions:
     seed: int = 0
     width: int = 640
     height: int = 480
+    repeat: int = 1
 
     def validate(self) -> None:
         """Raise UserError with one line for the first bad value."""
+        if self.repeat < 1:
+            raise UserError(f"bench: --repeat must be at least 1, got {self.repeat}")
         if self.frames < 1:
             raise UserError(f"bench: --frames must be at least 1, got {self.frames}")
         if self.warmup < 0:
@@ -241,7 +248,8 @@ class BenchResult:
     """The timing of the tracker's per-frame path (milliseconds, frames per second).
 
     ``stage_ms`` holds each stage's mean over all timed frames, counting 0 for a frame without
-    it (the search runs only while the arm is lost or the outline agrees poorly).
+    it (the search runs only while the arm is lost or the outline agrees poorly). With repeated
+    runs, every figure is the fastest run's; ``fps_runs`` holds each run's frames per second.
     """
 
     fps: float
@@ -261,6 +269,7 @@ class BenchResult:
     seed: int
     pinning: str
     machine: dict[str, Any] = field(default_factory=dict)
+    fps_runs: list[float] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (NaN as None)."""
@@ -345,18 +354,10 @@ def measure(
         if progress is not None:
             progress("render", i + 1, n)
     render_s = time.perf_counter() - t0
-    tracker = Tracker(seq.setup, tracker_options or TrackerOptions())
-    fps_in = seq.opts.fps
-    frame_s = np.zeros(n)
-    results: list[FrameResult] = []
-    for i, image in enumerate(images):
-        t1 = time.perf_counter()
-        result = tracker.process(image, i / fps_in, i)
-        frame_s[i] = time.perf_counter() - t1
-        results.append(result)
-        if progress is not None:
-            progress("track", i + 1, n)
     timed = slice(n_bg + opts.warmup, n)
+    runs = [_track_timed(seq, images, tracker_options, progress) for _ in range(opts.repeat)]
+    fps_runs = [len(f[timed]) / float(np.sum(f[timed])) for _, f in runs]
+    results, frame_s = runs[int(np.argmax(fps_runs))]
     ms = 1e3 * frame_s[timed]
     timed_results = results[timed]
     keys: list[str] = []
@@ -384,7 +385,28 @@ def measure(
         seed=opts.seed,
         pinning=pinning,
         machine=machine_info(),
+        fps_runs=fps_runs,
     )
+
+
+def _track_timed(
+    seq: Sequence,
+    images: list[NDArray[np.uint8]],
+    tracker_options: TrackerOptions | None,
+    progress: Callable[[str, int, int], None] | None,
+) -> tuple[list[FrameResult], NDArray[np.float64]]:
+    """A new tracker over the frames: its results and the seconds of each ``process`` call."""
+    tracker = Tracker(seq.setup, tracker_options or TrackerOptions())
+    fps_in = seq.opts.fps
+    frame_s = np.zeros(len(images))
+    results: list[FrameResult] = []
+    for i, image in enumerate(images):
+        t1 = time.perf_counter()
+        results.append(tracker.process(image, i / fps_in, i))
+        frame_s[i] = time.perf_counter() - t1
+        if progress is not None:
+            progress("track", i + 1, len(images))
+    return results, frame_s
 
 
 def _pick_core() -> int | None:
