@@ -98,6 +98,10 @@ def run(job: tuple[str, dict[str, Any], float, list[Variant], float, float]) -> 
             "windows": scores,
             "wrong_frames": wrong,
             "unflagged": unflagged,
+            # over the whole sequence: the mirror check's runs, switches and time per frame
+            "mirror_checks": sum("mirror" in r.stage_ms for r in results),
+            "mirror_taken": sum(r.reason.startswith("took the mirror") for r in results),
+            "mirror_ms": float(np.mean([r.stage_ms.get("mirror", 0.0) for r in results[n_bg:]])),
         }
     return out
 
@@ -167,6 +171,12 @@ def main() -> None:
             f"{sum(c['unflagged'] for c in cells) / max(sum(c['wrong_frames'] for c in cells), 1):.0%} "
             "of their wrong frames unflagged"
         )
+        checks = sum(c["mirror_checks"] for c in cells)
+        if checks:
+            line += (
+                f"  mirror checks {checks}, taken {sum(c['mirror_taken'] for c in cells)}, "
+                f"{statistics.mean(c['mirror_ms'] for c in cells):.2f} ms/frame"
+            )
         if lb != "base":
             dw, sw = paired([c["windows"] for c in base], [c["windows"] for c in cells])
             ds, ss = paired([[c["tracked_share"]] for c in base], [[x] for x in shares])
