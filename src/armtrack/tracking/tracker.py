@@ -833,7 +833,7 @@ class Tracker:
         if amb is not None:
             meas = _leave_out_ambiguous(meas, amb, upper_points)
         # the rest of the body where it has the forearm's colours: no tip can be told there
-        body = amb.limbs[1][0] if amb is not None and amb.limbs[1] is not None else None
+        body = amb.blurred(1) if amb is not None else None
         dt = time.perf_counter() - ts
         sigma_v = opts.measurement.value_sigma
         h = np.zeros((len(meas.residual), N_STATE))
@@ -882,7 +882,7 @@ class Tracker:
                 level_h = levels.hand(level)
                 if level_h is not None and self._hand_body is not None:
                     hb = self._hand_body.get(levels.factor(level))
-                    h_body = hb.limbs[0][0] if hb is not None and hb.limbs[0] is not None else None
+                    h_body = hb.blurred(0) if hb is not None else None
                     found = search_tip(geom, level_h, full_length_px=full, body=h_body)
                 else:
                     found = search_tip(geom, level_f, full_length_px=full, body=body)
@@ -1132,6 +1132,11 @@ class _BodyLevel:
             x, y, w, h = cv2.boundingRect(m)
             box = (x - margin, y - margin, x + w + margin, y + h + margin)
             self.limbs.append((blur_level(m, factor=factor), box))
+
+    def blurred(self, limb: int) -> BlurLevel | None:
+        """The blurred body pixels that limb ``limb`` (0 upper arm, 1 forearm) could pass for."""
+        entry = self.limbs[limb]
+        return None if entry is None else entry[0]
 
 
 def _leave_out_ambiguous(
