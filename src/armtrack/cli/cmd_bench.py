@@ -46,7 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--repeat",
         type=int,
-        default=1,
+        default=3,
         help="bench: track the same frames this many times and report the fastest run (the tracks "
         "are the same; on a shared machine the slower runs were disturbed)",
     )

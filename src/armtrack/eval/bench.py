@@ -8,6 +8,9 @@ state: the wall-clock time of each :meth:`Tracker.process` call (``time.perf_cou
 frames are rendered beforehand with a fixed seed, so repeated runs see the same pixels; the
 background-learning frames and ``warmup`` frames after them (which include building the
 background model and learning the limb colours) are not timed. Nothing is cached on disk.
+The frames are tracked ``repeat`` times (3 by default), each time by a new tracker, and the
+fastest run is reported, as ``timeit`` reports the best of its repeats: the code's cost is the
+same in every run (so are the tracks), and other work on a shared machine only adds to it.
 """
 
 from __future__ import annotations
@@ -210,7 +213,7 @@ class BenchOptions:
     seed: int = 0
     width: int = 640
     height: int = 480
-    repeat: int = 1
+    repeat: int = 3
 
     def validate(self) -> None:
         """Raise UserError with one line for the first bad value."""
