@@ -48,12 +48,15 @@ def tracker_options(assignments: list[str]) -> Any:
     options = TrackerOptions()
     for item in assignments:
         key, _, text = item.partition("=")
-        value = ast.literal_eval(text)
-        if "." in key:
-            part, name = key.split(".", 1)
-            options = replace(options, **{part: replace(getattr(options, part), **{name: value})})
-        else:
-            options = replace(options, **{key: value})
+        try:
+            value = ast.literal_eval(text)
+            if "." in key:
+                part, name = key.split(".", 1)
+                options = replace(options, **{part: replace(getattr(options, part), **{name: value})})
+            else:
+                options = replace(options, **{key: value})
+        except (ValueError, SyntaxError, TypeError, AttributeError) as exc:
+            raise SystemExit(f"bad tracker option {item!r} (name=value, a Python literal): {exc}") from None
     return options
 
 
