@@ -98,10 +98,13 @@ def run(job: tuple[str, dict[str, Any], float, list[Variant], float, float]) -> 
             "windows": scores,
             "wrong_frames": wrong,
             "unflagged": unflagged,
-            # over the whole sequence: the mirror check's runs, switches and time per frame
+            # over the whole sequence: the mirror check's runs, the switches reported as the
+            # frame's reason (a frame whose outline then agrees poorly reports that instead, so
+            # this may undercount) and the check's time summed over the tracked frames
             "mirror_checks": sum("mirror" in r.stage_ms for r in results),
             "mirror_taken": sum(r.reason.startswith("took the mirror") for r in results),
-            "mirror_ms": float(np.mean([r.stage_ms.get("mirror", 0.0) for r in results[n_bg:]])),
+            "mirror_ms": float(sum(r.stage_ms.get("mirror", 0.0) for r in results[n_bg:])),
+            "frames": len(results) - n_bg,
         }
     return out
 
@@ -175,7 +178,7 @@ def main() -> None:
         if checks:
             line += (
                 f"  mirror checks {checks}, taken {sum(c['mirror_taken'] for c in cells)}, "
-                f"{statistics.mean(c['mirror_ms'] for c in cells):.2f} ms/frame"
+                f"{sum(c['mirror_ms'] for c in cells) / sum(c['frames'] for c in cells):.2f} ms/frame"
             )
         if lb != "base":
             dw, sw = paired([c["windows"] for c in base], [c["windows"] for c in cells])

@@ -83,8 +83,9 @@ class Dynamics:
         return _process_cov(self, dt)
 
 
-# a camera's frame interval repeats, so each is worked out once (the cache holds a few intervals:
-# a source's timestamps jitter by a few microseconds at most)
+# a file's or a steady camera's frame interval repeats, so each is worked out once; a live
+# camera's timestamps may jitter, and then each new interval is worked out anew (the cache keeps
+# the last 64)
 @lru_cache(maxsize=64)
 def _transition(dynamics: Dynamics, dt: float) -> FloatArray:
     decay, gain, _, _, _ = dynamics._gains(dt)

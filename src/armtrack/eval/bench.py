@@ -359,7 +359,7 @@ def measure(
     render_s = time.perf_counter() - t0
     timed = slice(n_bg + opts.warmup, n)
     runs = [_track_timed(seq, images, tracker_options, progress) for _ in range(opts.repeat)]
-    fps_runs = [len(f[timed]) / float(np.sum(f[timed])) for _, f in runs]
+    fps_runs = [_fps(f[timed]) for _, f in runs]
     results, frame_s = runs[int(np.argmax(fps_runs))]
     ms = 1e3 * frame_s[timed]
     timed_results = results[timed]
@@ -369,9 +369,8 @@ def measure(
     # per timed frame, 0 where a frame had no such stage (a search runs on few frames), so that the
     # stages add up to no more than the frame's mean
     stage_ms = {k: float(np.mean([r.stage_ms.get(k, 0.0) for r in timed_results])) for k in keys}
-    total_s = float(np.sum(frame_s[timed]))
     return BenchResult(
-        fps=len(ms) / total_s if total_s > 0 else float("nan"),
+        fps=_fps(frame_s[timed]),
         frame_ms_mean=float(np.mean(ms)),
         frame_ms_p50=float(np.percentile(ms, 50)),
         frame_ms_p95=float(np.percentile(ms, 95)),
@@ -390,6 +389,12 @@ def measure(
         machine=machine_info(),
         fps_runs=fps_runs,
     )
+
+
+def _fps(frame_s: NDArray[np.float64]) -> float:
+    """Frames per second over frames that took ``frame_s`` seconds each (NaN if no time)."""
+    total_s = float(np.sum(frame_s))
+    return len(frame_s) / total_s if total_s > 0 else float("nan")
 
 
 def _track_timed(

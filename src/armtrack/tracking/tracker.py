@@ -1134,7 +1134,8 @@ class _BodyLevel:
             self.limbs.append((blur_level(m, factor=factor), box))
 
     def blurred(self, limb: int) -> BlurLevel | None:
-        """The blurred body pixels that limb ``limb`` (0 upper arm, 1 forearm) could pass for."""
+        """The blurred body pixels that the ``limb``-th colour model accepts (0 and 1: upper arm
+        and forearm in ``Tracker._body``; 0: the hand in ``Tracker._hand_body``)."""
         entry = self.limbs[limb]
         return None if entry is None else entry[0]
 
