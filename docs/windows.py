@@ -98,11 +98,10 @@ def run(job: tuple[str, dict[str, Any], float, list[Variant], float, float]) -> 
             "windows": scores,
             "wrong_frames": wrong,
             "unflagged": unflagged,
-            # over the whole sequence: the mirror check's runs, the switches reported as the
-            # frame's reason (a frame whose outline then agrees poorly reports that instead, so
-            # this may undercount) and the check's time summed over the tracked frames
+            # over the whole sequence: the mirror check's runs, its switches (the frame's reason)
+            # and its time summed over the tracked frames
             "mirror_checks": sum("mirror" in r.stage_ms for r in results),
-            "mirror_taken": sum(r.reason.startswith("took the mirror") for r in results),
+            "mirror_taken": sum("took the mirror image" in r.reason for r in results),
             "mirror_ms": float(sum(r.stage_ms.get("mirror", 0.0) for r in results[n_bg:])),
             "frames": len(results) - n_bg,
         }

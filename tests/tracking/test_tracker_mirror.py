@@ -59,6 +59,17 @@ def test_without_the_check_the_mirror_image_stays() -> None:
     assert all(e > 0.3 and r.status == "tracking" and r.reason == "" for r, e in results)
 
 
+def test_a_switch_on_a_frame_that_agrees_poorly_reports_both() -> None:
+    # every frame counts as agreeing poorly (lose_support above 1; lose_frames keeps the status):
+    # the reason gives the poor agreement first, then the switch, which it used to drop
+    results = _track_from_mirror(TrackerOptions(mirror_every=8, lose_support=1.01, lose_frames=100))
+    assert all(r.status == "tracking" and r.reason.startswith("only ") for r, _ in results)
+    problem, _, switch = results[7][0].reason.partition("; ")
+    assert problem.endswith("agrees with the image") and switch.startswith("took the mirror image")
+    assert all("; " not in r.reason for r, _ in results[:7])
+    assert results[7][1] < 0.05
+
+
 def test_the_command_line_sets_the_check() -> None:
     parser = argparse.ArgumentParser()
     add_tracker_arguments(parser)

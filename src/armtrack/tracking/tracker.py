@@ -625,17 +625,19 @@ class Tracker:
         else:
             reason = ""
         if judged < 4:
-            track.bad_frames += 1
-            reason = "no edge of the arm in view (the region is all foreground or all background)"
+            problem = "no edge of the arm in view (the region is all foreground or all background)"
         elif support < opts.lose_support:
-            track.bad_frames += 1
-            reason = f"only {support:.0%} of the contour agrees with the image"
+            problem = f"only {support:.0%} of the contour agrees with the image"
         elif fo_judged >= 3 and fo_support < opts.lose_support:
-            track.bad_frames += 1
-            reason = f"only {fo_support:.0%} of the forearm agrees with the image"
+            problem = f"only {fo_support:.0%} of the forearm agrees with the image"
         elif up_judged >= 3 and up_support < opts.lose_support:
+            problem = f"only {up_support:.0%} of the upper arm agrees with the image"
+        else:
+            problem = ""
+        if problem:
             track.bad_frames += 1
-            reason = f"only {up_support:.0%} of the upper arm agrees with the image"
+            # the problem first (it decides the status), then what replaced the estimate, if anything
+            reason = f"{problem}; {reason}" if reason else problem
         else:
             track.bad_frames = 0
         post = _apply_joint_limits(chart, post, opts.max_elbow_flexion)
