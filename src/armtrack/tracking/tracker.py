@@ -666,7 +666,6 @@ class Tracker:
         if not others:
             return None
         bias = post.mean[BIASES]
-        gated = self._gated_tip
         own = self._refine(pose, time_s, bias, track.colours, levels)
         result = None
         if own is not None:
@@ -687,7 +686,6 @@ class Tracker:
                 if c_support * c_judged > floor and c_support >= max(own[3], opts.accept_support):
                     floor = c_support * c_judged
                     result = (c_chart, c_post, c_meas, floor - own_points)
-        self._gated_tip = gated
         return result
 
     def _reanchor(
