@@ -360,7 +360,8 @@ def measure(
     timed = slice(n_bg + opts.warmup, n)
     runs = [_track_timed(seq, images, tracker_options, progress) for _ in range(opts.repeat)]
     fps_runs = [_fps(f[timed]) for _, f in runs]
-    results, frame_s = runs[int(np.argmax(fps_runs))]
+    fastest = int(np.argmax(fps_runs))
+    results, frame_s = runs[fastest]
     ms = 1e3 * frame_s[timed]
     timed_results = results[timed]
     keys: list[str] = []
@@ -370,7 +371,7 @@ def measure(
     # stages add up to no more than the frame's mean
     stage_ms = {k: float(np.mean([r.stage_ms.get(k, 0.0) for r in timed_results])) for k in keys}
     return BenchResult(
-        fps=_fps(frame_s[timed]),
+        fps=fps_runs[fastest],
         frame_ms_mean=float(np.mean(ms)),
         frame_ms_p50=float(np.percentile(ms, 50)),
         frame_ms_p95=float(np.percentile(ms, 95)),
