@@ -2,16 +2,25 @@
 
 from __future__ import annotations
 
+from armtrack.estimation import measurements
 from armtrack.estimation.contour_kernel import contour_kernel
 from armtrack.synth.sequence import SynthOptions, make_sequence
 from armtrack.tracking.tracker import Tracker
-from armtrack.vision import background, sampling
+from armtrack.vision import background, colour, sampling
 
 
 def test_no_kernel_is_compiled_while_tracking() -> None:
     seq = make_sequence(SynthOptions(motion="reach", seed=0, seconds=0.5, hold_s=0.3, width=320, height=240))
     tracker = Tracker(seq.setup)
-    kernels = [contour_kernel, sampling._bilinear, background._shadow_departure, background._shadow_test]
+    kernels = [
+        contour_kernel,
+        sampling._bilinear,
+        background._shadow_departure,
+        background._shadow_test,
+        background._clear_shadows,
+        colour._keep_lookup,
+        measurements._blob_end,
+    ]
     compiled = [len(k.signatures) for k in kernels]
     assert all(n >= 1 for n in compiled)
     statuses = [tracker.process(f, float(seq.truth.time_s[i]), i).status for i, f in enumerate(seq.frames())]

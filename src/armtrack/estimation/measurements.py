@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
@@ -24,9 +25,10 @@ from armtrack.estimation.contour_kernel import contour_kernel
 from armtrack.geometry.arm import ArmChart, ArmShape, JointPositions
 from armtrack.geometry.camera import Camera
 from armtrack.geometry.outline import cone_outline
-from armtrack.vision.sampling import BlurLevel, sample
+from armtrack.vision.sampling import BlurLevel, _bilinear, sample
 
 FloatArray = NDArray[np.float64]
+F32Array = NDArray[np.float32]
 BoolArray = NDArray[np.bool_]
 
 N_ANGLES = 4
@@ -446,54 +448,104 @@ def blob_end(
     dist = np.arange(start_px, far_px, step)
     if len(dist) < 2 or len(dirs) == 0:  # a short tip on a coarse level: no profile to find an end in
         return None
-    rays = len(dirs)
-    pts = origin_px[None, None, :] + dist[None, :, None] * dirs[:, None, :]
-    value, _, ok = sample(level, pts.reshape(-1, 2))
-    if body is not None:
-        on_body, _, _ = sample(body, pts.reshape(-1, 2))
-        ok = ok & (on_body <= 0.25)
-    prof = np.where(ok, value, np.nan).reshape(rays, len(dist))
-    seen = ~np.isnan(prof)
-    inside = prof >= 0.5
-    # the blob must reach from the start of the ray; its end is the last fall, so that a
-    # hole in the mask (a shaded side, a watch) does not cut the hand short, as long as most
-    # of the ray up to that fall lies inside
-    starts_in = inside[:, 0]
-    # a fall counts only onto a seen sample: leaving the image is not the hand's end
-    falls = ~inside[:, 1:] & inside[:, :-1] & seen[:, 1:]
-    n_steps = falls.shape[1]
-    last_fall = np.where(falls.any(axis=1), n_steps - 1 - np.argmax(falls[:, ::-1], axis=1), -1)
-    filled = np.cumsum(inside, axis=1)[np.arange(rays), np.maximum(last_fall, 0)] / (
-        np.maximum(last_fall, 0) + 1.0
+    if body is None:
+        body_args = (_NO_BODY, 1.0, 0.0, 0.0, False)
+    else:
+        body_args = (body.image, float(body.factor), float(body.origin_px[0]), float(body.origin_px[1]), True)
+    found, x, y = _blob_end(
+        level.image,
+        float(level.factor),
+        float(level.origin_px[0]),
+        float(level.origin_px[1]),
+        *body_args,
+        np.asarray(origin_px, dtype=float),
+        np.ascontiguousarray(dirs, dtype=float),
+        dist,
+        float(step),
     )
-    # the last sample each ray sees, and whether the blob is still there
-    all_seen = seen.all(axis=1)
-    last_seen = np.where(all_seen, len(dist) - 1, np.maximum(np.argmin(seen, axis=1) - 1, 0))
-    in_at_last = inside[np.arange(rays), last_seen]
-    # a ray whose blob runs out of the image has no end in view: the tip may be beyond
-    exits = ~all_seen & in_at_last
-    good = starts_in & (last_fall >= 0) & (filled >= 0.8) & ~exits
-    if not good.any():
-        return None
-    reach = np.where(good, dist[np.maximum(last_fall, 0)], -np.inf)
-    best = int(np.argmax(reach))
-    # a ray still inside the blob where it leaves the image or the search, farther out than
-    # the best end, says that the hand goes on: the end found is the blob's side, not its tip
-    # (a ray that crosses a gap into another blob running out of view counts too: then no tip
-    # is found, where one might be; asking the ray to stay mostly inside lost more than it won,
-    # 69 % against 74 % of frames tracked on docs/figures.py)
-    still_in = starts_in & in_at_last
-    runs_to = np.where(still_in, dist[last_seen], -np.inf)
-    if float(runs_to.max()) > reach[best]:
-        return None
-    k = int(last_fall[best])
-    a, b = prof[best, k], prof[best, k + 1]
+    return np.array([x, y]) if found else None
+
+
+_NO_BODY = np.zeros((1, 1), np.float32)
+
+
+@njit(cache=True, nogil=True)
+def _blob_end(
+    img: F32Array,
+    f: float,
+    x0: float,
+    y0: float,
+    body_img: F32Array,
+    body_f: float,
+    body_x0: float,
+    body_y0: float,
+    has_body: bool,
+    origin: FloatArray,
+    dirs: FloatArray,
+    dist: FloatArray,
+    step: float,
+) -> tuple[bool, float, float]:
+    """:func:`blob_end`'s rays, compiled: (found, x, y).
+
+    Along each ray the samples inside the blob (0.5 and above, seen) are followed; the blob's end
+    is the ray's last fall onto a seen sample, where the ray starts inside and is at least 80 %
+    inside up to that fall, and does not run out of view while still inside. The farthest such
+    end wins, unless a ray still inside where it stops being seen runs on farther (the blob goes
+    on out of view: the end found is its side). The end lies between the fall's two samples,
+    where the profile crosses 0.5.
+    """
+    rays = dirs.shape[0]
+    n = dist.shape[0]
+    pts = np.empty((rays * n, 2))
+    for i in range(rays):
+        for j in range(n):
+            pts[i * n + j, 0] = origin[0] + dist[j] * dirs[i, 0]
+            pts[i * n + j, 1] = origin[1] + dist[j] * dirs[i, 1]
+    value, _, seen = _bilinear(img, f, x0, y0, pts)
+    if has_body:
+        on_body, _, _ = _bilinear(body_img, body_f, body_x0, body_y0, pts)
+        for m in range(rays * n):
+            seen[m] = seen[m] and on_body[m] <= 0.25
+    best = -1
+    best_reach = -np.inf
+    best_fall = -1
+    runs_to = -np.inf
+    for i in range(rays):
+        o = i * n
+        starts_in = seen[o] and value[o] >= 0.5
+        last_fall = -1
+        for j in range(n - 1):
+            if seen[o + j] and value[o + j] >= 0.5 and seen[o + j + 1] and not value[o + j + 1] >= 0.5:
+                last_fall = j
+        upto = max(last_fall, 0)
+        count = 0
+        for j in range(upto + 1):
+            if seen[o + j] and value[o + j] >= 0.5:
+                count += 1
+        filled = count / (upto + 1.0)
+        # the last sample the ray sees, and whether the blob is still there
+        last_seen = n - 1
+        all_seen = True
+        for j in range(n):
+            if not seen[o + j]:
+                all_seen = False
+                last_seen = max(j - 1, 0)
+                break
+        in_at_last = seen[o + last_seen] and value[o + last_seen] >= 0.5
+        exits = not all_seen and in_at_last
+        if starts_in and last_fall >= 0 and filled >= 0.8 and not exits and dist[upto] > best_reach:
+            best, best_reach, best_fall = i, dist[upto], last_fall
+        if starts_in and in_at_last:
+            runs_to = max(runs_to, dist[last_seen])
+    if best < 0 or runs_to > best_reach:
+        return False, 0.0, 0.0
+    a = value[best * n + best_fall]
+    b = value[best * n + best_fall + 1]
     frac = (a - 0.5) / max(a - b, 1e-6)
-    d = dist[k] + frac * step
-    if d >= dist[-1] - step:
-        return None  # no end within reach
-    result: FloatArray = origin_px + d * dirs[best]
-    return result
+    d = dist[best_fall] + frac * step
+    if d >= dist[n - 1] - step:
+        return False, 0.0, 0.0  # no end within reach
+    return True, origin[0] + d * dirs[best, 0], origin[1] + d * dirs[best, 1]
 
 
 def tip_beyond_view(

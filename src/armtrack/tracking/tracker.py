@@ -33,6 +33,7 @@ from armtrack.estimation.measurements import (
     ContourGeometry,
     MeasurementOptions,
     Measurements,
+    blob_end,
     contour_geometry,
     limb_polygons,
     measure,
@@ -65,9 +66,18 @@ from armtrack.vision.background import (
     BackgroundModel,
     BackgroundOptions,
     Foreground,
+    build_model,
     classify,
 )
-from armtrack.vision.colour import ColourOptions, LimbColours, learn_limb_colours, limb_mask, skin_colours
+from armtrack.vision.colour import (
+    BINS,
+    ColourOptions,
+    LimbColours,
+    learn_limb_colours,
+    limb_mask,
+    limb_masks,
+    skin_colours,
+)
 from armtrack.vision.sampling import BlurLevel, blur_level, effective_sigma, sample
 
 FloatArray = NDArray[np.float64]
@@ -368,14 +378,13 @@ class Tracker:
         if int(fg.mask.sum()) < 50:
             return None
         if colours is not None:
-            masks = [limb_mask(fg.ycc, fg.mask, c) for c in colours]
+            with_hand = list(colours) if self._hand is None else [*colours, self._hand]
+            masks = limb_masks(fg.ycc, fg.mask, with_hand)
         elif opts.colour is not None:
             # nothing learned yet: look for a bare forearm and hand by the colour of skin
             masks = [fg.mask, limb_mask(fg.ycc, fg.mask, skin_colours())]
         else:
             masks = [fg.mask, fg.mask]
-        if colours is not None and self._hand is not None:
-            masks.append(limb_mask(fg.ycc, fg.mask, self._hand))
         found_masks = tuple(masks)
         levels = _Levels(lambda roi: found_masks, opts.levels, full, full)
         coarse_u, coarse_f = levels.get(0)
@@ -556,10 +565,8 @@ class Tracker:
             self._gain = fg.gain
             if track.colours is None:
                 return fg.mask, fg.mask
-            upper, fore = (limb_mask(fg.ycc, fg.mask, c) for c in track.colours)
-            if self._hand is not None:
-                return upper, fore, limb_mask(fg.ycc, fg.mask, self._hand)
-            return upper, fore
+            with_hand = track.colours if self._hand is None else (*track.colours, self._hand)
+            return tuple(limb_masks(fg.ycc, fg.mask, with_hand))
 
         levels = _Levels(make_masks, opts.levels, fine, wide)
         t2 = time.perf_counter()
@@ -1009,15 +1016,26 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     chart = ArmChart.at(ArmPose(down, down))
     contour_geometry(setup.camera, shape, chart, np.zeros(N_ANGLES), options.measurement)
     sample(blur_level(np.ones((4, 4), np.uint8)), np.array([[1.0, 1.0]]))
-    # the shadow test, over a whole frame and over a rectangle of one (slices of other layouts)
-    learner = BackgroundLearner()
+    # the hand tip's rays, with and without the rest of the body to keep clear of
+    blob = blur_level(np.ones((8, 8), np.uint8))
+    for body in (None, blob):
+        blob_end(blob, np.array([4.0, 4.0]), np.array([[1.0, 0.0]]), 0.0, 6.0, body=body)
+    # the shadow test, over a whole frame and over a rectangle of one (slices of other layouts),
+    # per pixel (a clean camera) and averaged over a window (a camera with noisy chroma)
     scene = np.full((8, 8, 3), 120, np.uint8)
-    learner.add(scene)
     shaded = scene.copy()
     shaded[2:6, 2:6] = 60
-    model = learner.model(options.background)
-    for roi in (None, (1, 1, 7, 7)):
-        classify(model, shaded, roi=roi, gain=1.0)
+    mean = np.full(scene.shape, 120.0)
+    for chroma_var in (0.0, 25.0):
+        var = np.zeros(scene.shape)
+        var[..., 1:] = chroma_var
+        model = build_model(mean, var, 40, options.background)
+        for roi in (None, (1, 1, 7, 7)):
+            fg = classify(model, shaded, roi=roi, gain=1.0)
+    # the colour models' lookup, for one limb to three (upper arm, forearm, hand)
+    removing = LimbColours(np.zeros((BINS, BINS), np.float32))
+    for k in (1, 2, 3):
+        limb_masks(fg.ycc, fg.mask, [removing] * k)
 
 
 def _mirrored_velocity(

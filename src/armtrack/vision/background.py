@@ -180,8 +180,19 @@ def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
     y_now = frame_bgr[model._grid[:, 0], model._grid[:, 1]] @ _LUMA_BGR
     ratio = y_now / model._grid_luma
     # the person covers part of the grid: the median of the ratios near 1 is the scene's gain
-    near = ratio[np.abs(ratio - np.median(ratio)) < 0.15]
-    return float(np.median(near)) if near.size else 1.0
+    near = ratio[np.abs(ratio - _median(ratio)) < 0.15]
+    return _median(near) if near.size else 1.0
+
+
+def _median(values: NDArray[np.float64]) -> float:
+    """``np.median`` of a non-empty 1-D array without NaN, to the bit (the mean of the middle
+    two for an even count), without its generality's cost (50 against 6 µs for 540 values)."""
+    n = len(values)
+    k = n // 2
+    if n % 2:
+        return float(np.partition(values, k)[k])
+    part = np.partition(values, (k - 1, k))
+    return (float(part[k - 1]) + float(part[k])) / 2.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,9 +264,24 @@ def classify(
             ycc[..., 0] = cv2.convertScaleAbs(ycc[..., 0], alpha=1.0 / gain)
     inside = cv2.inRange(ycc, model._lo[y0:y1, x0:x1], model._hi[y0:y1, x0:x1])
     mask = (inside == 0).astype(np.uint8)
-    if opts.shadow_suppression and mask.any():
-        mask[_shadow(model, ycc, (x0, y0, x1, y1), mask) == 1] = 0
+    if opts.shadow_suppression:
+        _suppress_shadows(model, ycc, (x0, y0, x1, y1), mask)
     return Foreground(mask, ycc, gain)
+
+
+def _suppress_shadows(
+    model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int], mask: U8Array
+) -> None:
+    """Set to 0 the foreground pixels of ``mask`` (in place) that are explained as a shadow."""
+    x0, y0, x1, y1 = roi
+    lo, hi = model.options.shadow_ratio
+    averaged = model._shadow_averaged
+    if averaged is None or not averaged[y0:y1, x0:x1].any():
+        # per pixel, in one pass over the foreground pixels only
+        inv_luma, offset = model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1]
+        _clear_shadows(mask, ycc, inv_luma, offset, model._shadow_tol[y0:y1, x0:x1], float(lo), float(hi))
+    elif mask.any():
+        mask[_shadow(model, ycc, roi, mask) == 1] = 0
 
 
 def _shadow(model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int], mask: U8Array) -> U8Array:
@@ -310,3 +336,29 @@ def _shadow_test(
             if abs(err[r, c, 0]) <= tol[r, c] and abs(err[r, c, 1]) <= tol[r, c]:
                 out[r, c] = 1
     return out
+
+
+@njit(cache=True, nogil=True)
+def _clear_shadows(
+    mask: U8Array,
+    ycc: U8Array,
+    inv_luma: F32Array,
+    chroma_offset: F32Array,
+    tol: F32Array,
+    lo: float,
+    hi: float,
+) -> None:
+    """:func:`_shadow_departure` and :func:`_shadow_test` in one pass, for the per-pixel test:
+    the same arithmetic, on the foreground pixels only, clearing shadows in ``mask`` in place."""
+    h, w = mask.shape
+    for r in range(h):
+        for c in range(w):
+            if mask[r, c] != 1:
+                continue
+            q = np.float32(ycc[r, c, 0]) * inv_luma[r, c]
+            if q < lo or q > hi:
+                continue
+            e0 = np.float32(ycc[r, c, 1]) - np.float32(128.0) - chroma_offset[r, c, 0] * q
+            e1 = np.float32(ycc[r, c, 2]) - np.float32(128.0) - chroma_offset[r, c, 1] * q
+            if abs(e0) <= tol[r, c] and abs(e1) <= tol[r, c]:
+                mask[r, c] = 0

@@ -11,10 +11,13 @@ used without luminance so that shading and gain changes do not move a colour bet
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 U8Array = NDArray[np.uint8]
@@ -53,6 +56,11 @@ class LimbColours:
     @property
     def removes_anything(self) -> bool:
         return bool((self.keep == 0).any())
+
+    @cached_property
+    def table(self) -> U8Array:
+        """The keep-table as the back projection reads it: rounded to the nearest 8-bit value."""
+        return np.clip(np.rint(self.keep), 0, 255).astype(np.uint8)
 
 
 def _histogram(ycc: U8Array, mask: U8Array, smooth: float) -> F32Array:
@@ -104,11 +112,46 @@ def learn_limb_colours(
 
 def limb_mask(ycc: U8Array, foreground: U8Array, colours: LimbColours) -> U8Array:
     """Foreground pixels (0/1) of ``ycc`` (an (h, w, 3) YCrCb image) whose colour the limb keeps."""
-    if not colours.removes_anything:
-        return foreground
-    keep = np.asarray(cv2.calcBackProject([ycc], [1, 2], colours.keep, _RANGES, 1.0), dtype=np.uint8)
-    # a closing fills the speckle where a limb's shaded side strays into the rest's colours
-    return np.asarray(cv2.morphologyEx(foreground & keep, cv2.MORPH_CLOSE, _CLOSE_KERNEL), dtype=np.uint8)
+    return limb_masks(ycc, foreground, (colours,))[0]
+
+
+def limb_masks(ycc: U8Array, foreground: U8Array, colours: Sequence[LimbColours]) -> list[U8Array]:
+    """:func:`limb_mask` for several limbs at once, looking each pixel's colour up once.
+
+    A limb whose table keeps every colour gets ``foreground`` itself (the same object), so
+    that callers can tell two limbs' masks are the same without comparing their pixels.
+    """
+    removing = [i for i, c in enumerate(colours) if c.removes_anything]
+    out = [foreground] * len(colours)
+    if not removing:
+        return out
+    # OpenCV's back projection (calcBackProject over _RANGES) with a table of 0 and 1, ANDed
+    # with the foreground: the same pixels, with one pass over them for all the limbs
+    tables = np.stack([colours[i].table for i in removing])
+    kept = _keep_lookup(ycc, foreground, tables, 8 - (BINS.bit_length() - 1))
+    for slot, i in enumerate(removing):
+        # a closing fills the speckle where a limb's shaded side strays into the rest's colours
+        out[i] = np.asarray(cv2.morphologyEx(kept[slot], cv2.MORPH_CLOSE, _CLOSE_KERNEL), dtype=np.uint8)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _keep_lookup(ycc: U8Array, foreground: U8Array, tables: U8Array, shift: int) -> U8Array:
+    """Per table (k, BINS, BINS): the foreground pixels (h, w) ANDed with their (Cr, Cb) bin's
+    entry, (k, h, w); a value's bin is ``value >> shift`` (BINS = 256 >> shift)."""
+    h, w = foreground.shape
+    k = tables.shape[0]
+    out = np.zeros((k, h, w), dtype=np.uint8)
+    for r in range(h):
+        for c in range(w):
+            f = foreground[r, c]
+            if f == 0:
+                continue
+            i = ycc[r, c, 1] >> shift
+            j = ycc[r, c, 2] >> shift
+            for t in range(k):
+                out[t, r, c] = f & tables[t, i, j]
+    return out
 
 
 _CLOSE_KERNEL = np.ones((3, 3), np.uint8)
