@@ -20,6 +20,8 @@ def test_no_kernel_is_compiled_while_tracking() -> None:
         background._clear_shadows,
         colour._keep_lookup,
         measurements._blob_end,
+        measurements._sample_across,
+        measurements._compare,
     ]
     compiled = [len(k.signatures) for k in kernels]
     assert all(n >= 1 for n in compiled)

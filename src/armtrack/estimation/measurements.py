@@ -247,33 +247,172 @@ def measure(
     which the expected profiles assume)."""
     offsets = np.asarray(options.offsets, dtype=float) * level.sigma_px  # (S,)
     n = len(geometry.uv_px)
-    s_count = len(offsets)
-    pts = geometry.uv_px[:, None, :] + offsets[None, :, None] * geometry.normal_px[:, None, :]
-    pts = pts.reshape(-1, 2)
-    idx = np.repeat(np.arange(n), s_count)
-    if other is None:
-        value, grad, inside = sample(level, pts)
-    else:
-        level_b, points_b = other
-        in_b = points_b[idx]
-        value = np.empty(len(pts))
-        grad = np.empty((len(pts), 2))
-        inside = np.empty(len(pts), dtype=bool)
-        for where, lev in ((~in_b, level), (in_b, level_b)):
-            value[where], grad[where], inside[where] = sample(lev, pts[where])
-    bias = np.broadcast_to(np.asarray(bias_px, dtype=float), (n,))[idx]
-    expected, d_bias = expected_profile(np.tile(offsets, n), geometry.width_px[idx], level.sigma_px, bias)
-    jac = np.einsum("mi,mip->mp", grad, geometry.d_uv_d_angles[idx])
-    valid = inside & geometry.valid[idx]
-    # an edge seen by the level has a gradient of about phi'(0)/sigma = 0.4/sigma per pixel
-    informative = valid & (np.linalg.norm(grad, axis=1) * level.sigma_px > 0.04)
-    residual = np.where(valid, expected - value, 0.0)
-    consistent = _edge_consistent(
-        residual, grad, geometry.normal_px[idx], informative, idx, n, level.sigma_px, options
+    bias = np.ascontiguousarray(np.broadcast_to(np.asarray(bias_px, dtype=float), (n,)))
+    level_b, points_b = (level, _NO_POINTS) if other is None else other
+    pts, idx, value, grad, inside, tiled, width, bias_s = _sample_across(
+        geometry.uv_px,
+        geometry.normal_px,
+        geometry.width_px,
+        offsets,
+        bias,
+        level.image,
+        float(level.factor),
+        float(level.origin_px[0]),
+        float(level.origin_px[1]),
+        level_b.image,
+        float(level_b.factor),
+        float(level_b.origin_px[0]),
+        float(level_b.origin_px[1]),
+        np.ascontiguousarray(points_b),
+        other is not None,
     )
-    jac[~valid] = 0.0
-    d_bias = np.where(valid, d_bias, 0.0)
-    return Measurements(pts, residual, jac, d_bias, expected, value, informative & consistent, valid, idx)
+    expected, d_bias = expected_profile(tiled, width, level.sigma_px, bias_s)
+    residual, jac, d_bias, informative, valid = _compare(
+        value,
+        grad,
+        inside,
+        expected,
+        d_bias,
+        geometry.valid,
+        geometry.normal_px,
+        geometry.d_uv_d_angles,
+        len(offsets),
+        level.sigma_px,
+        options.edge_fit_tol,
+        options.max_shift_sigma * level.sigma_px,
+    )
+    return Measurements(pts, residual, jac, d_bias, expected, value, informative, valid, idx)
+
+
+_NO_POINTS = np.zeros(0, dtype=bool)
+
+#: What :func:`_sample_across` gives: points, contour index, value, gradient, inside, and per
+#: sample its offset, limb width and bias.
+_Samples = tuple[
+    FloatArray, NDArray[np.intp], FloatArray, FloatArray, BoolArray, FloatArray, FloatArray, FloatArray
+]
+
+
+@njit(cache=True, nogil=True)
+def _sample_across(
+    uv: FloatArray,
+    normal: FloatArray,
+    width_px: FloatArray,
+    offsets: FloatArray,
+    bias_px: FloatArray,
+    img: F32Array,
+    f: float,
+    x0: float,
+    y0: float,
+    img_b: F32Array,
+    f_b: float,
+    x0_b: float,
+    y0_b: float,
+    points_b: BoolArray,
+    has_b: bool,
+) -> _Samples:
+    """:func:`measure`'s samples, compiled: the points at ``offsets`` across each contour point,
+    the level's value, gradient and inside flag there (``img_b``'s where ``has_b`` and
+    ``points_b`` hold), and per sample its contour point, offset, limb width and bias."""
+    n = uv.shape[0]
+    s_count = offsets.shape[0]
+    m = n * s_count
+    pts = np.empty((m, 2))
+    idx = np.empty(m, dtype=np.intp)
+    tiled = np.empty(m)
+    width = np.empty(m)
+    bias = np.empty(m)
+    for p in range(n):
+        for s in range(s_count):
+            k = p * s_count + s
+            pts[k, 0] = uv[p, 0] + offsets[s] * normal[p, 0]
+            pts[k, 1] = uv[p, 1] + offsets[s] * normal[p, 1]
+            idx[k] = p
+            tiled[k] = offsets[s]
+            width[k] = width_px[p]
+            bias[k] = bias_px[p]
+    value, grad, inside = _bilinear(img, f, x0, y0, pts)
+    if has_b:
+        # the samples are independent: those of the other level's points are taken from it
+        value_b, grad_b, inside_b = _bilinear(img_b, f_b, x0_b, y0_b, pts)
+        for k in range(m):
+            if points_b[idx[k]]:
+                value[k] = value_b[k]
+                grad[k, 0] = grad_b[k, 0]
+                grad[k, 1] = grad_b[k, 1]
+                inside[k] = inside_b[k]
+    return pts, idx, value, grad, inside, tiled, width, bias
+
+
+@njit(cache=True, nogil=True)
+def _compare(
+    value: FloatArray,
+    grad: FloatArray,
+    inside: BoolArray,
+    expected: FloatArray,
+    d_expected_d_bias: FloatArray,
+    point_valid: BoolArray,
+    normal: FloatArray,
+    d_uv: FloatArray,
+    s_count: int,
+    sigma_px: float,
+    edge_fit_tol: float,
+    max_shift_px: float,
+) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray]:
+    """:func:`measure`'s residuals, Jacobian and informative samples, compiled, with
+    :func:`_edge_consistent`'s test: (residual, jacobian, d_expected_d_bias, informative, valid).
+
+    The arithmetic is the array formulation's, in its order: the Jacobian's sum starts from 0
+    (as ``np.einsum``'s), the per-point sums run over the samples in order (as ``np.bincount``'s).
+    """
+    m = value.shape[0]
+    n = m // s_count
+    n_par = d_uv.shape[2]
+    residual = np.zeros(m)
+    jac = np.zeros((m, n_par))
+    d_bias = np.zeros(m)
+    valid = np.zeros(m, dtype=np.bool_)
+    informative = np.zeros(m, dtype=np.bool_)
+    g_n = np.zeros(m)
+    sgg = np.zeros(n)
+    sgr = np.zeros(n)
+    for k in range(m):
+        p = k // s_count
+        valid[k] = inside[k] and point_valid[p]
+        if not valid[k]:
+            continue
+        g0, g1 = grad[k, 0], grad[k, 1]
+        # an edge seen by the level has a gradient of about phi'(0)/sigma = 0.4/sigma per pixel
+        informative[k] = np.sqrt(g0 * g0 + g1 * g1) * sigma_px > 0.04
+        residual[k] = expected[k] - value[k]
+        d_bias[k] = d_expected_d_bias[k]
+        for q in range(n_par):
+            acc = 0.0
+            acc = acc + g0 * d_uv[p, 0, q]
+            jac[k, q] = acc + g1 * d_uv[p, 1, q]
+        if informative[k]:
+            g_n[k] = g0 * normal[p, 0] + g1 * normal[p, 1]
+            sgg[p] += g_n[k] * g_n[k]
+            sgr[p] += g_n[k] * residual[k]
+    # the samples across one contour point fitted with a single shift along the normal
+    shift = np.zeros(n)
+    for p in range(n):
+        if sgg[p] > 0:
+            shift[p] = sgr[p] / max(sgg[p], 1e-12)
+    count = np.zeros(n)
+    left2 = np.zeros(n)
+    for k in range(m):
+        if informative[k]:
+            p = k // s_count
+            left = residual[k] - g_n[k] * shift[p]
+            count[p] += 1.0
+            left2[p] += left * left
+    for k in range(m):
+        if informative[k]:
+            p = k // s_count
+            rms = np.sqrt(left2[p] / max(count[p], 1.0))
+            informative[k] = rms < edge_fit_tol and abs(shift[p]) < max_shift_px
+    return residual, jac, d_bias, informative, valid
 
 
 def _edge_consistent(
@@ -350,10 +489,19 @@ def search_tip(
     far = max_stretch * length
     if full_length_px is not None and np.isfinite(full_length_px):
         far = max(far, full_stretch * full_length_px)
-    ang = np.radians(np.linspace(-half_angle_deg, half_angle_deg, rays))
-    c, s = np.cos(ang), np.sin(ang)
+    c, s = _fan(half_angle_deg, rays)
     dirs = np.stack([c * axis[0] - s * axis[1], s * axis[0] + c * axis[1]], axis=1)  # (R, 2)
     return blob_end(level, wrist, dirs, 0.3 * length, far, body=body)
+
+
+@lru_cache(maxsize=8)
+def _fan(half_angle_deg: float, rays: int) -> tuple[FloatArray, FloatArray]:
+    """Cosines and sines of ``rays`` angles evenly over +-``half_angle_deg``; read-only, shared."""
+    ang = np.radians(np.linspace(-half_angle_deg, half_angle_deg, rays))
+    c, s = np.cos(ang), np.sin(ang)
+    c.flags.writeable = False
+    s.flags.writeable = False
+    return c, s
 
 
 def search_tip_around(

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
@@ -127,23 +128,38 @@ def direction_from_chart(chart: SphereChart, ab: FloatArray) -> tuple[FloatArray
     d_direction_d_ab : (3, 2) array
     """
     a, b = float(ab[0]), float(ab[1])
-    t = chart.e1 * a + chart.e2 * b
     r = np.hypot(a, b)
     d0 = chart.centre
     if r < 1e-8:
+        t = chart.e1 * a + chart.e2 * b
         # second-order expansion keeps the Jacobian exact enough near the centre
         direction = _unit(d0 + t - 0.5 * r * r * d0)
         jac = chart.basis - np.outer(d0, [a, b])
         return direction, jac
+    return _exp_map(d0, chart.e1, chart.e2, a, b, float(r))
+
+
+@njit(cache=True, nogil=True)
+def _exp_map(
+    d0: FloatArray, e1: FloatArray, e2: FloatArray, a: float, b: float, r: float
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`direction_from_chart` away from the centre (``r = hypot(a, b)``), compiled: it runs
+    several times a frame on 3-vectors, where array operations cost more than their arithmetic."""
     c, s = np.cos(r), np.sin(r)
     sinc = s / r
-    direction = c * d0 + sinc * t
     # d/da of cos(r) d0 + sinc(r) t, with dr/da = a/r
     dsinc_dr = (c * r - s) / (r * r)
+    t = np.empty(3)
+    direction = np.empty(3)
+    for i in range(3):
+        t[i] = e1[i] * a + e2[i] * b
+        direction[i] = c * d0[i] + sinc * t[i]
     jac = np.empty((3, 2))
-    for k, (coord, e) in enumerate(((a, chart.e1), (b, chart.e2))):
-        dr = coord / r
-        jac[:, k] = -s * dr * d0 + dsinc_dr * dr * t + sinc * e
+    for k in range(2):
+        dr = (a if k == 0 else b) / r
+        e = e1 if k == 0 else e2
+        for i in range(3):
+            jac[i, k] = -s * dr * d0[i] + dsinc_dr * dr * t[i] + sinc * e[i]
     return direction, jac
 
 
@@ -237,12 +253,40 @@ def joint_positions_with_jacobian(
         Derivatives of elbow, wrist and hand (first axis) with respect to the four angles.
     """
     pose, j_up, j_fo = pose_from_angles(chart, angles)
-    joints = joint_positions(shape, pose)
-    jac = np.zeros((3, 3, 4))
-    for k, reach in enumerate((0.0, shape.forearm_length, shape.hand_reach)):
-        jac[k, :, 0:2] = shape.upper_arm_length * j_up
-        jac[k, :, 2:4] = reach * j_fo
-    return joints, jac
+    shoulder = shape.shoulder_world
+    lengths = (shape.upper_arm_length, shape.forearm_length, shape.hand_reach)
+    elbow, wrist, hand, jac = _joints_kernel(shoulder, *lengths, pose.upper_dir, j_up, pose.fore_dir, j_fo)
+    return JointPositions(shoulder, elbow, wrist, hand), jac
+
+
+@njit(cache=True, nogil=True)
+def _joints_kernel(
+    shoulder: FloatArray,
+    upper_length: float,
+    forearm_length: float,
+    hand_reach: float,
+    upper_dir: FloatArray,
+    j_up: FloatArray,
+    fore_dir: FloatArray,
+    j_fo: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`joint_positions` and the Jacobian of :func:`joint_positions_with_jacobian`, compiled
+    (the same arithmetic on 3-vectors, without a dozen array operations' overhead)."""
+    elbow = np.empty(3)
+    wrist = np.empty(3)
+    hand = np.empty(3)
+    jac = np.empty((3, 3, 4))
+    for i in range(3):
+        elbow[i] = shoulder[i] + upper_length * upper_dir[i]
+        wrist[i] = elbow[i] + forearm_length * fore_dir[i]
+        hand[i] = elbow[i] + hand_reach * fore_dir[i]
+    for k in range(3):
+        reach = 0.0 if k == 0 else (forearm_length if k == 1 else hand_reach)
+        for i in range(3):
+            for j in range(2):
+                jac[k, i, j] = upper_length * j_up[i, j]
+                jac[k, i, 2 + j] = reach * j_fo[i, j]
+    return elbow, wrist, hand, jac
 
 
 def pose_from_positions(shape: ArmShape, elbow_world: FloatArray, hand_world: FloatArray) -> ArmPose:
@@ -280,10 +324,14 @@ class JointAngles:
 
 
 def joint_angles(pose: ArmPose) -> JointAngles:
+    def clip(x: float) -> float:
+        # np.clip of one number, NaN kept, without the cost of an array call
+        return min(max(x, -1.0), 1.0)
+
     def az_el(d: FloatArray) -> tuple[float, float]:
-        return float(np.arctan2(d[1], d[0])), float(np.arcsin(np.clip(d[2], -1.0, 1.0)))
+        return float(np.arctan2(d[1], d[0])), float(np.arcsin(clip(float(d[2]))))
 
     ua, ue = az_el(pose.upper_dir)
     fa, fe = az_el(pose.fore_dir)
-    flex = float(np.arccos(np.clip(pose.upper_dir @ pose.fore_dir, -1.0, 1.0)))
+    flex = float(np.arccos(clip(float(pose.upper_dir @ pose.fore_dir))))
     return JointAngles(ua, ue, fa, fe, flex)

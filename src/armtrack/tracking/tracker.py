@@ -1014,8 +1014,12 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     shape = setup.arm
     down = np.array([0.0, 0.0, -1.0])
     chart = ArmChart.at(ArmPose(down, down))
-    contour_geometry(setup.camera, shape, chart, np.zeros(N_ANGLES), options.measurement)
-    sample(blur_level(np.ones((4, 4), np.uint8)), np.array([[1.0, 1.0]]))
+    geom = contour_geometry(setup.camera, shape, chart, np.zeros(N_ANGLES), options.measurement)
+    level = blur_level(np.ones((4, 4), np.uint8))
+    sample(level, np.array([[1.0, 1.0]]))
+    # the samples across the contour, from one limb's level and from two
+    for other in (None, (level, np.zeros(len(geom.uv_px), dtype=bool))):
+        measure(geom, level, options.measurement, bias_px=np.zeros(len(geom.uv_px)), other=other)
     # the hand tip's rays, with and without the rest of the body to keep clear of
     blob = blur_level(np.ones((8, 8), np.uint8))
     for body in (None, blob):
