@@ -5,6 +5,7 @@ from __future__ import annotations
 from armtrack.estimation import measurements
 from armtrack.estimation.contour_kernel import contour_kernel
 from armtrack.synth.sequence import SynthOptions, make_sequence
+from armtrack.tracking import tracker as tracker_module
 from armtrack.tracking.tracker import Tracker
 from armtrack.vision import background, colour, sampling
 
@@ -22,6 +23,9 @@ def test_no_kernel_is_compiled_while_tracking() -> None:
         measurements._blob_end,
         measurements._sample_across,
         measurements._compare,
+        tracker_module._agreement,
+        tracker_module._mark_on_body,
+        tracker_module._bounds,
     ]
     compiled = [len(k.signatures) for k in kernels]
     assert all(n >= 1 for n in compiled)

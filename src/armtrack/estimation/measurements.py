@@ -109,14 +109,15 @@ def contour_geometry(
     tip on the forearm's axis; the work is done by the compiled
     :func:`armtrack.estimation.contour_kernel.contour_kernel`.
     """
+    intrinsics, shoulder, lengths, radii = _constants(camera, shape)
     uv, normal, width, d_uv, valid, joints, d_joints, wrist_uv = contour_kernel(
         camera.position,
         camera.world2cam,
-        np.array([camera.fx, camera.fy, camera.cx, camera.cy]),
+        intrinsics,
         camera.distortion,
-        shape.shoulder_world,
-        np.array([shape.upper_arm_length, shape.forearm_length, shape.hand_reach]),
-        np.array([shape.upper_arm_diameter, shape.forearm_diameter]) / 2.0,
+        shoulder,
+        lengths,
+        radii,
         np.array(
             [
                 [chart.upper.centre, chart.upper.e1, chart.upper.e2],
@@ -128,6 +129,21 @@ def contour_geometry(
         _span(options.fore_span[0], options.fore_span[1], options.points_per_edge),
     )
     return ContourGeometry(uv, normal, width, d_uv, valid, JointPositions(*joints), d_joints, wrist_uv)
+
+
+@lru_cache(maxsize=8)
+def _constants(camera: Camera, shape: ArmShape) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The camera's and the arm's numbers as :func:`contour_kernel` takes them: intrinsics, the
+    shoulder, the lengths and the radii; made once per camera and arm, read-only."""
+    out = (
+        np.array([camera.fx, camera.fy, camera.cx, camera.cy]),
+        shape.shoulder_world,
+        np.array([shape.upper_arm_length, shape.forearm_length, shape.hand_reach]),
+        np.array([shape.upper_arm_diameter, shape.forearm_diameter]) / 2.0,
+    )
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 @lru_cache(maxsize=16)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from armtrack.estimation.constraints import BodyLimits, constraint_rows
@@ -78,7 +79,7 @@ from armtrack.vision.colour import (
     limb_masks,
     skin_colours,
 )
-from armtrack.vision.sampling import BlurLevel, blur_level, effective_sigma, sample
+from armtrack.vision.sampling import BlurLevel, _bilinear, blur_level, effective_sigma, sample
 
 FloatArray = NDArray[np.float64]
 
@@ -1019,7 +1020,11 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     sample(level, np.array([[1.0, 1.0]]))
     # the samples across the contour, from one limb's level and from two
     for other in (None, (level, np.zeros(len(geom.uv_px), dtype=bool))):
-        measure(geom, level, options.measurement, bias_px=np.zeros(len(geom.uv_px)), other=other)
+        meas = measure(geom, level, options.measurement, bias_px=np.zeros(len(geom.uv_px)), other=other)
+    _point_agreement(meas)
+    _bounds(geom.uv_px, geom.valid, np.zeros((0, 2)))
+    upper_points = np.zeros(len(geom.uv_px), dtype=bool)
+    _leave_out_ambiguous(meas, _BodyLevel((np.ones((4, 4), np.uint8),) * 2, 1), upper_points)
     # the hand tip's rays, with and without the rest of the body to keep clear of
     blob = blur_level(np.ones((8, 8), np.uint8))
     for body in (None, blob):
@@ -1168,16 +1173,12 @@ def _leave_out_ambiguous(
     """The samples that lie on (or, blurred, near) the rest of the body where it could pass for
     their limb become not valid: they say nothing of where the limb is."""
     bad = np.zeros(len(meas.residual), dtype=bool)
-    upper_sample = upper_points[meas.contour_index]
-    u, v = meas.uv_px[:, 0], meas.uv_px[:, 1]
-    for limb, mine in zip(body.limbs, (upper_sample, ~upper_sample), strict=True):
+    for upper, limb in zip((True, False), body.limbs, strict=True):
         if limb is None:
             continue
-        level, (x0, y0, x1, y1) = limb
-        near = mine & (u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)
-        if near.any():
-            value, _, _ = sample(level, meas.uv_px[near])
-            bad[near] = value > 0.25
+        level, box = limb
+        f, x0, y0 = float(level.factor), float(level.origin_px[0]), float(level.origin_px[1])
+        _mark_on_body(bad, meas.uv_px, meas.contour_index, upper_points, upper, level.image, f, x0, y0, *box)
     if not bad.any():
         return meas
     keep = ~bad
@@ -1189,6 +1190,41 @@ def _leave_out_ambiguous(
         informative=meas.informative & keep,
         valid=meas.valid & keep,
     )
+
+
+@njit(cache=True, nogil=True)
+def _mark_on_body(
+    bad: NDArray[np.bool_],
+    uv: FloatArray,
+    index: NDArray[np.intp],
+    upper_points: NDArray[np.bool_],
+    upper: bool,
+    img: NDArray[np.float32],
+    f: float,
+    x0: float,
+    y0: float,
+    bx0: float,
+    by0: float,
+    bx1: float,
+    by1: float,
+) -> None:
+    """Mark in ``bad`` the samples of one limb's points (the upper arm's where ``upper``) that lie
+    within the box and on its blurred body pixels (above 0.25)."""
+    m = uv.shape[0]
+    near = np.zeros(m, dtype=np.bool_)
+    for k in range(m):
+        u, v = uv[k, 0], uv[k, 1]
+        near[k] = upper_points[index[k]] == upper and u >= bx0 and u <= bx1 and v >= by0 and v <= by1
+    if not near.any():
+        return
+    where = np.nonzero(near)[0]
+    pts = np.empty((where.shape[0], 2))
+    for j in range(where.shape[0]):
+        pts[j, 0] = uv[where[j], 0]
+        pts[j, 1] = uv[where[j], 1]
+    value, _, _ = _bilinear(img, f, x0, y0, pts)
+    for j in range(where.shape[0]):
+        bad[where[j]] = value[j] > 0.25
 
 
 def _best_found(found: list[_Found], floor: float, tie_points: float) -> _Found | None:
@@ -1263,22 +1299,23 @@ def _roi(
     the search around the elbow, ``end_on``), sides multiples of the coarsest factor; None when
     the predicted arm is not in the image."""
 
-    pts = geom.uv_px[geom.valid]
-    if len(pts) == 0:
+    if not geom.valid.any():
         return None
+    extra = []
     if end_on is not None:
-        pts = np.vstack([pts, end_on.elbow_uv_px - end_on.reach_px, end_on.elbow_uv_px + end_on.reach_px])
+        extra += [end_on.elbow_uv_px - end_on.reach_px, end_on.elbow_uv_px + end_on.reach_px]
     if geom.valid[-1] and opts.tip_search:
         # the hand-tip search looks beyond the predicted tip
         reach = geom.wrist_uv_px + 1.6 * (geom.uv_px[-1] - geom.wrist_uv_px)
         if np.isfinite(reach).all():
-            pts = np.vstack([pts, reach])
+            extra.append(reach)
+    lo_x, lo_y, hi_x, hi_y = _bounds(geom.uv_px, geom.valid, np.array(extra).reshape(-1, 2))
     sigma = effective_sigma(coarsest)
     margin = max(abs(o) for o in opts.measurement.offsets) * sigma + 3.0 * sigma + 4.0
-    x0 = int(max(0, math.floor(pts[:, 0].min() - margin)))
-    y0 = int(max(0, math.floor(pts[:, 1].min() - margin)))
-    x1 = int(min(camera.width, math.ceil(pts[:, 0].max() + margin)))
-    y1 = int(min(camera.height, math.ceil(pts[:, 1].max() + margin)))
+    x0 = int(max(0, math.floor(lo_x - margin)))
+    y0 = int(max(0, math.floor(lo_y - margin)))
+    x1 = int(min(camera.width, math.ceil(hi_x + margin)))
+    y1 = int(min(camera.height, math.ceil(hi_y + margin)))
     if x1 - x0 < 2 * coarsest or y1 - y0 < 2 * coarsest:
         return None
     x1 = x0 + (x1 - x0) // coarsest * coarsest
@@ -1286,21 +1323,65 @@ def _roi(
     return x0, y0, x1, y1
 
 
+@njit(cache=True, nogil=True)
+def _bounds(uv: FloatArray, valid: NDArray[np.bool_], extra: FloatArray) -> tuple[float, float, float, float]:
+    """(min x, min y, max x, max y) over the valid points of ``uv`` and the ``extra`` points (at
+    least one point in all); NaN where any coordinate is, as ``np.min`` and ``np.max`` give."""
+    lo_x = lo_y = np.inf
+    hi_x = hi_y = -np.inf
+    nan = False
+    for pts, use in ((uv, True), (extra, False)):
+        for k in range(pts.shape[0]):
+            if use and not valid[k]:
+                continue
+            x, y = pts[k, 0], pts[k, 1]
+            nan = nan or np.isnan(x) or np.isnan(y)
+            lo_x, hi_x = min(lo_x, x), max(hi_x, x)
+            lo_y, hi_y = min(lo_y, y), max(hi_y, y)
+    if nan:
+        return np.nan, np.nan, np.nan, np.nan
+    return lo_x, lo_y, hi_x, hi_y
+
+
 def _point_agreement(meas: Measurements) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """Per contour point: is it judged (some of its samples see something other than a flat
     region of foreground, such as the torso behind the arm), and does it agree with the model?"""
     n = int(meas.contour_index.max()) + 1 if len(meas.contour_index) else 0
-    valid_count = np.bincount(meas.contour_index, weights=meas.valid.astype(float), minlength=n)
-    abs_res = np.bincount(meas.contour_index, weights=np.abs(meas.residual) * meas.valid, minlength=n)
-    flat_fg = np.bincount(
-        meas.contour_index, weights=((meas.measured > 0.85) & meas.valid).astype(float), minlength=n
-    )
-    informative = np.bincount(meas.contour_index, weights=meas.informative.astype(float), minlength=n)
-    has = valid_count > 0
-    mean_res = np.where(has, abs_res / np.maximum(valid_count, 1.0), np.inf)
-    judged = has & (flat_fg < valid_count)
-    # agreeing takes an edge where the model has one, not just small residuals
-    return judged, judged & (mean_res < 0.25) & (informative >= 2)
+    return _agreement(meas.contour_index, meas.valid, meas.residual, meas.measured, meas.informative, n)
+
+
+@njit(cache=True, nogil=True)
+def _agreement(
+    index: NDArray[np.intp],
+    valid: NDArray[np.bool_],
+    residual: FloatArray,
+    measured: FloatArray,
+    informative: NDArray[np.bool_],
+    n: int,
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """:func:`_point_agreement`'s per-point counts and mean residual, compiled (per point, the
+    sums run over its samples in order, as ``np.bincount``'s)."""
+    valid_count = np.zeros(n)
+    abs_res = np.zeros(n)
+    flat_fg = np.zeros(n)
+    inf_count = np.zeros(n)
+    for k in range(index.shape[0]):
+        p = index[k]
+        if valid[k]:
+            valid_count[p] += 1.0
+            abs_res[p] += abs(residual[k])
+            if measured[k] > 0.85:
+                flat_fg[p] += 1.0
+        if informative[k]:
+            inf_count[p] += 1.0
+    judged = np.zeros(n, dtype=np.bool_)
+    agree = np.zeros(n, dtype=np.bool_)
+    for p in range(n):
+        judged[p] = valid_count[p] > 0 and flat_fg[p] < valid_count[p]
+        # agreeing takes an edge where the model has one, not just small residuals
+        mean_res = abs_res[p] / max(valid_count[p], 1.0) if valid_count[p] > 0 else np.inf
+        agree[p] = judged[p] and mean_res < 0.25 and inf_count[p] >= 2
+    return judged, agree
 
 
 def _support(meas: Measurements) -> tuple[float, int]:

@@ -1,0 +1,96 @@
+"""The tracker's compiled per-point tests against their array formulations, to the bit."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import cv2
+import numpy as np
+
+from armtrack.estimation.measurements import Measurements
+from armtrack.tracking.tracker import _BodyLevel, _leave_out_ambiguous, _point_agreement
+from armtrack.vision.sampling import sample
+
+
+def _random_measurements(rng: np.random.Generator, n: int = 25, s: int = 4) -> Measurements:
+    m = n * s
+    valid = rng.random(m) < 0.8
+    return Measurements(
+        uv_px=rng.uniform(0, 120, (m, 2)),
+        residual=np.where(valid, rng.normal(0, 0.3, m), 0.0),
+        jacobian=rng.normal(size=(m, 4)),
+        d_expected_d_bias=rng.normal(size=m),
+        expected=rng.random(m),
+        measured=np.where(rng.random(m) < 0.3, 0.9 + 0.1 * rng.random(m), rng.random(m)),
+        informative=valid & (rng.random(m) < 0.7),
+        valid=valid,
+        contour_index=np.repeat(np.arange(n), s),
+    )
+
+
+def _agreement_reference(meas: Measurements) -> tuple[np.ndarray, np.ndarray]:
+    n = int(meas.contour_index.max()) + 1
+    idx = meas.contour_index
+    valid_count = np.bincount(idx, weights=meas.valid.astype(float), minlength=n)
+    abs_res = np.bincount(idx, weights=np.abs(meas.residual) * meas.valid, minlength=n)
+    flat_fg = np.bincount(idx, weights=((meas.measured > 0.85) & meas.valid).astype(float), minlength=n)
+    informative = np.bincount(idx, weights=meas.informative.astype(float), minlength=n)
+    has = valid_count > 0
+    mean_res = np.where(has, abs_res / np.maximum(valid_count, 1.0), np.inf)
+    judged = has & (flat_fg < valid_count)
+    return judged, judged & (mean_res < 0.25) & (informative >= 2)
+
+
+def _leave_out_reference(meas: Measurements, body: _BodyLevel, upper_points: np.ndarray) -> Measurements:
+    bad = np.zeros(len(meas.residual), dtype=bool)
+    upper_sample = upper_points[meas.contour_index]
+    u, v = meas.uv_px[:, 0], meas.uv_px[:, 1]
+    for limb, mine in zip(body.limbs, (upper_sample, ~upper_sample), strict=True):
+        if limb is None:
+            continue
+        level, (x0, y0, x1, y1) = limb
+        near = mine & (u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)
+        if near.any():
+            value, _, _ = sample(level, meas.uv_px[near])
+            bad[near] = value > 0.25
+    keep = ~bad
+    return replace(
+        meas,
+        residual=np.where(keep, meas.residual, 0.0),
+        jacobian=np.where(keep[:, None], meas.jacobian, 0.0),
+        d_expected_d_bias=np.where(keep, meas.d_expected_d_bias, 0.0),
+        informative=meas.informative & keep,
+        valid=meas.valid & keep,
+    )
+
+
+def test_point_agreement_is_the_array_formulation() -> None:
+    rng = np.random.default_rng(11)
+    agreeing = 0
+    for _ in range(50):
+        meas = _random_measurements(rng)
+        want, got = _agreement_reference(meas), _point_agreement(meas)
+        assert all(a.tobytes() == b.tobytes() and a.dtype == b.dtype for a, b in zip(want, got, strict=True))
+        agreeing += int(got[1].sum())
+    assert agreeing > 50
+
+
+def test_leave_out_ambiguous_is_the_array_formulation() -> None:
+    rng = np.random.default_rng(12)
+    left_out = 0
+    for factor in (1, 2):
+        for trial in range(30):
+            masks = []
+            for _ in range(2):
+                m = np.zeros((120, 120), np.uint8)
+                cv2.circle(m, (int(rng.integers(20, 100)), int(rng.integers(20, 100))), 25, 1, -1)
+                masks.append(m if trial % 5 else np.zeros_like(m))
+            body = _BodyLevel(tuple(masks), factor)
+            meas = _random_measurements(rng)
+            upper_points = np.arange(25) < 12
+            want = _leave_out_reference(meas, body, upper_points)
+            got = _leave_out_ambiguous(meas, body, upper_points)
+            for name in Measurements.__dataclass_fields__:
+                assert getattr(want, name).tobytes() == getattr(got, name).tobytes(), name
+            left_out += int((meas.valid & ~got.valid).sum())
+    assert left_out > 100
