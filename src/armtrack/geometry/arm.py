@@ -13,7 +13,9 @@ Conventional angles (azimuth, elevation, elbow flexion) are derived only for out
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -112,6 +114,15 @@ class SphereChart:
         """(3, 2) tangent basis."""
         return np.stack([self.e1, self.e2], axis=1)
 
+    @cached_property
+    def at_centre(self) -> tuple[FloatArray, FloatArray]:
+        """:func:`direction_from_chart` at coordinates (+0, +0), made once: every re-centred
+        estimate sits there. Read-only; the function hands out copies."""
+        direction, jac = _near_centre(self, 0.0, 0.0, 0.0)
+        direction.flags.writeable = False
+        jac.flags.writeable = False
+        return direction, jac
+
 
 def direction_from_chart(chart: SphereChart, ab: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Exponential map: chart coordinates to a unit direction, with its Jacobian.
@@ -129,14 +140,22 @@ def direction_from_chart(chart: SphereChart, ab: FloatArray) -> tuple[FloatArray
     """
     a, b = float(ab[0]), float(ab[1])
     r = np.hypot(a, b)
-    d0 = chart.centre
     if r < 1e-8:
-        t = chart.e1 * a + chart.e2 * b
-        # second-order expansion keeps the Jacobian exact enough near the centre
-        direction = _unit(d0 + t - 0.5 * r * r * d0)
-        jac = chart.basis - np.outer(d0, [a, b])
-        return direction, jac
-    return _exp_map(d0, chart.e1, chart.e2, a, b, float(r))
+        if a == 0.0 and b == 0.0 and math.copysign(1.0, a) > 0 and math.copysign(1.0, b) > 0:
+            direction, jac = chart.at_centre
+            return direction.copy(), jac.copy()
+        return _near_centre(chart, a, b, float(r))
+    return _exp_map(chart.centre, chart.e1, chart.e2, a, b, float(r))
+
+
+def _near_centre(chart: SphereChart, a: float, b: float, r: float) -> tuple[FloatArray, FloatArray]:
+    """:func:`direction_from_chart` within 1e-8 of the centre: the second-order expansion keeps
+    the Jacobian exact enough there."""
+    d0 = chart.centre
+    t = chart.e1 * a + chart.e2 * b
+    direction = _unit(d0 + t - 0.5 * r * r * d0)
+    jac = chart.basis - np.outer(d0, [a, b])
+    return direction, jac
 
 
 @njit(cache=True, nogil=True)
