@@ -375,8 +375,15 @@ def _compare(
     edge_fit_tol: float,
     max_shift_px: float,
 ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray]:
-    """:func:`measure`'s residuals, Jacobian and informative samples, compiled, with
-    :func:`_edge_consistent`'s test: (residual, jacobian, d_expected_d_bias, informative, valid).
+    """:func:`measure`'s residuals, Jacobian and informative samples, compiled, with the edge
+    test: (residual, jacobian, d_expected_d_bias, informative, valid).
+
+    The edge test asks of each contour point whether its profile looks like the model's edge,
+    shifted: its informative samples are fitted with a single shift along the normal
+    (``r = g_n * shift``); where the profile left after that fit is still large (RMS above
+    ``edge_fit_tol``), or the shift is beyond ``max_shift_px``, the image there holds something
+    other than this edge (another body part's edge, a shadow's, a hole in the mask) and the
+    point's samples are not informative, rather than allowed to pull.
 
     The arithmetic is the array formulation's, in its order: the Jacobian's sum starts from 0
     (as ``np.einsum``'s), the per-point sums run over the samples in order (as ``np.bincount``'s).
@@ -429,35 +436,6 @@ def _compare(
             rms = np.sqrt(left2[p] / max(count[p], 1.0))
             informative[k] = rms < edge_fit_tol and abs(shift[p]) < max_shift_px
     return residual, jac, d_bias, informative, valid
-
-
-def _edge_consistent(
-    residual: FloatArray,
-    grad: FloatArray,
-    normal: FloatArray,
-    informative: BoolArray,
-    idx: NDArray[np.intp],
-    n: int,
-    sigma_px: float,
-    options: MeasurementOptions,
-) -> BoolArray:
-    """Per sample: does its contour point's profile look like the model's edge, shifted?
-
-    The samples across one contour point are fitted with a single shift along the normal
-    (``r = g_n * shift``); where the profile left after that fit is still large, the image there
-    holds something other than this edge (another body part's edge, a shadow's, a hole in the
-    mask) and the point is left out rather than allowed to pull.
-    """
-    g_n = np.where(informative, (grad * normal).sum(axis=1), 0.0)
-    sgg = np.bincount(idx, weights=g_n * g_n, minlength=n)
-    sgr = np.bincount(idx, weights=g_n * residual, minlength=n)
-    shift = np.where(sgg > 0, sgr / np.maximum(sgg, 1e-12), 0.0)
-    left = np.where(informative, residual - g_n * shift[idx], 0.0)
-    count = np.bincount(idx, weights=informative.astype(float), minlength=n)
-    rms = np.sqrt(np.bincount(idx, weights=left * left, minlength=n) / np.maximum(count, 1.0))
-    ok = (rms < options.edge_fit_tol) & (np.abs(shift) < options.max_shift_sigma * sigma_px)
-    result: BoolArray = ok[idx]
-    return result
 
 
 def search_tip(
