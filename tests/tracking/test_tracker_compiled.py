@@ -7,8 +7,9 @@ from dataclasses import replace
 import cv2
 import numpy as np
 
+from armtrack.estimation.dynamics import BIAS_FORE, BIAS_UPPER, N_ANGLES, N_STATE
 from armtrack.estimation.measurements import Measurements
-from armtrack.tracking.tracker import _BodyLevel, _leave_out_ambiguous, _point_agreement
+from armtrack.tracking.tracker import _BodyLevel, _leave_out_ambiguous, _point_agreement, _sample_rows
 from armtrack.vision.sampling import sample
 
 
@@ -94,3 +95,37 @@ def test_leave_out_ambiguous_is_the_array_formulation() -> None:
                 assert getattr(want, name).tobytes() == getattr(got, name).tobytes(), name
             left_out += int((meas.valid & ~got.valid).sum())
     assert left_out > 100
+
+
+def test_sample_rows_are_the_array_formulation() -> None:
+    rng = np.random.default_rng(13)
+    for _ in range(20):
+        meas = _random_measurements(rng)
+        n = 25
+        upper_points = np.arange(n) < 12
+        cf, htw, rs, sv = 2.0 / 4, 0.3, 2.5, 0.15
+        # as _level_update wrote it before the kernel
+        h = np.zeros((len(meas.residual), N_STATE))
+        h[:, :N_ANGLES] = meas.jacobian
+        upper_sample = upper_points[meas.contour_index]
+        h[:, BIAS_UPPER] = np.where(upper_sample, -meas.d_expected_d_bias, 0.0)
+        h[:, BIAS_FORE] = np.where(upper_sample, 0.0, -meas.d_expected_d_bias)
+        point_weight = np.full(n, cf)
+        point_weight[-1] *= htw
+        scaled = meas.residual / (rs * sv)
+        weights = np.where(meas.informative, 1.0 / (sv**2 * (1.0 + scaled * scaled)), 0.0)
+        weights = weights * point_weight[meas.contour_index]
+        got_h, got_w = _sample_rows(
+            meas.jacobian,
+            meas.d_expected_d_bias,
+            meas.residual,
+            meas.informative,
+            meas.contour_index,
+            upper_points,
+            cf,
+            htw,
+            rs * sv,
+            sv**2,
+        )
+        assert got_h.tobytes() == h.tobytes() and got_w.tobytes() == weights.tobytes()
+        assert (weights > 0).any() and (weights == 0).any()

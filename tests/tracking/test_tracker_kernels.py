@@ -26,6 +26,7 @@ def test_no_kernel_is_compiled_while_tracking() -> None:
         tracker_module._agreement,
         tracker_module._mark_on_body,
         tracker_module._bounds,
+        tracker_module._sample_rows,
     ]
     compiled = [len(k.signatures) for k in kernels]
     assert all(n >= 1 for n in compiled)

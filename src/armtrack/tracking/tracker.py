@@ -844,19 +844,21 @@ class Tracker:
         body = amb.blurred(1) if amb is not None else None
         dt = time.perf_counter() - ts
         sigma_v = opts.measurement.value_sigma
-        h = np.zeros((len(meas.residual), N_STATE))
-        h[:, :N_ANGLES] = meas.jacobian
-        upper_sample = upper_points[meas.contour_index]
-        h[:, BIAS_UPPER] = np.where(upper_sample, -meas.d_expected_d_bias, 0.0)
-        h[:, BIAS_FORE] = np.where(upper_sample, 0.0, -meas.d_expected_d_bias)
         # the samples across one contour point share its errors (the blur correlates them, and
         # the limb's true shape departs from a cone along whole stretches): each point counts as
         # about one measurement, the hand tip (whose shape the model ignores) as less
-        point_weight = np.full(len(geom.uv_px), opts.correlation_factor / len(opts.measurement.offsets))
-        point_weight[-1] *= opts.hand_tip_weight
-        scaled = meas.residual / (opts.robust_scale * sigma_v)
-        weights = np.where(meas.informative, 1.0 / (sigma_v**2 * (1.0 + scaled * scaled)), 0.0)
-        weights = weights * point_weight[meas.contour_index]
+        h, weights = _sample_rows(
+            meas.jacobian,
+            meas.d_expected_d_bias,
+            meas.residual,
+            meas.informative,
+            meas.contour_index,
+            upper_points,
+            opts.correlation_factor / len(opts.measurement.offsets),
+            opts.hand_tip_weight,
+            opts.robust_scale * sigma_v,
+            sigma_v**2,
+        )
         residual = meas.residual
         if search and opts.tip_search:
             # where the forearm is predicted end-on, around the elbow; otherwise along the
@@ -1024,6 +1026,8 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     _point_agreement(meas)
     _bounds(geom.uv_px, geom.valid, np.zeros((0, 2)))
     upper_points = np.zeros(len(geom.uv_px), dtype=bool)
+    rows = (meas.jacobian, meas.d_expected_d_bias, meas.residual, meas.informative, meas.contour_index)
+    _sample_rows(*rows, upper_points, 1.0, 1.0, 1.0, 1.0)
     _leave_out_ambiguous(meas, _BodyLevel((np.ones((4, 4), np.uint8),) * 2, 1), upper_points)
     # the hand tip's rays, with and without the rest of the body to keep clear of
     blob = blur_level(np.ones((8, 8), np.uint8))
@@ -1321,6 +1325,42 @@ def _roi(
     x1 = x0 + (x1 - x0) // coarsest * coarsest
     y1 = y0 + (y1 - y0) // coarsest * coarsest
     return x0, y0, x1, y1
+
+
+@njit(cache=True, nogil=True)
+def _sample_rows(
+    jacobian: FloatArray,
+    d_expected_d_bias: FloatArray,
+    residual: FloatArray,
+    informative: NDArray[np.bool_],
+    index: NDArray[np.intp],
+    upper_points: NDArray[np.bool_],
+    point_weight: float,
+    hand_tip_weight: float,
+    robust_sigma: float,
+    value_var: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The samples' rows of the measurement Jacobian over the whole state (the angles', and the
+    edge bias of the sample's limb) and their weights: Cauchy-robust inverse variances where
+    informative, scaled per contour point by ``point_weight`` (the last point, the hand tip, by
+    ``hand_tip_weight`` more); the array formulation's arithmetic, compiled."""
+    m = residual.shape[0]
+    n_points = upper_points.shape[0]
+    h = np.zeros((m, N_STATE))
+    weights = np.zeros(m)
+    tip_weight = point_weight * hand_tip_weight
+    for k in range(m):
+        for q in range(N_ANGLES):
+            h[k, q] = jacobian[k, q]
+        p = index[k]
+        if upper_points[p]:
+            h[k, BIAS_UPPER] = -d_expected_d_bias[k]
+        else:
+            h[k, BIAS_FORE] = -d_expected_d_bias[k]
+        scaled = residual[k] / robust_sigma
+        w = 1.0 / (value_var * (1.0 + scaled * scaled)) if informative[k] else 0.0
+        weights[k] = w * (tip_weight if p == n_points - 1 else point_weight)
+    return h, weights
 
 
 @njit(cache=True, nogil=True)
