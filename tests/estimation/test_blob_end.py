@@ -77,12 +77,12 @@ def _blobs(rng: np.random.Generator, h: int, w: int) -> NDArray[np.uint8]:
 def test_compiled_blob_end_is_the_array_formulation_to_the_bit(factor: int) -> None:
     rng = np.random.default_rng(7)
     found = 0
-    for trial in range(300):
+    for trial in range(1500):
         h, w = int(rng.integers(40, 90)), int(rng.integers(40, 90))
         origin = (int(rng.integers(-20, 20)), int(rng.integers(-20, 20)))
         mask = _blobs(rng, h, w)
         level = blur_level(mask, factor=factor, origin_px=origin)
-        body = blur_level(_blobs(rng, h, w), factor=factor, origin_px=origin) if trial % 3 == 0 else None
+        body = blur_level(_blobs(rng, h, w), factor=factor, origin_px=origin) if trial % 2 == 0 else None
         # most rays leave from inside a blob, as the tracker's do
         rows, cols = np.nonzero(mask if trial % 4 and mask.any() else np.ones_like(mask))
         pick = int(rng.integers(0, len(rows)))
@@ -99,4 +99,4 @@ def test_compiled_blob_end_is_the_array_formulation_to_the_bit(factor: int) -> N
             assert got is not None and got.tobytes() == want.tobytes()
             found += 1
     # enough ends are found for the comparison to say something, and not every ray finds one
-    assert 60 <= found <= 240, found
+    assert 300 <= found <= 1200, found

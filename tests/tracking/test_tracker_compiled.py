@@ -9,7 +9,13 @@ import numpy as np
 
 from armtrack.estimation.dynamics import BIAS_FORE, BIAS_UPPER, N_ANGLES, N_STATE
 from armtrack.estimation.measurements import Measurements
-from armtrack.tracking.tracker import _BodyLevel, _leave_out_ambiguous, _point_agreement, _sample_rows
+from armtrack.tracking.tracker import (
+    _BodyLevel,
+    _bounds,
+    _leave_out_ambiguous,
+    _point_agreement,
+    _sample_rows,
+)
 from armtrack.vision.sampling import sample
 
 
@@ -126,6 +132,27 @@ def test_sample_rows_are_the_array_formulation() -> None:
             htw,
             rs * sv,
             sv**2,
+            N_STATE,
+            BIAS_UPPER,
+            BIAS_FORE,
         )
         assert got_h.tobytes() == h.tobytes() and got_w.tobytes() == weights.tobytes()
         assert (weights > 0).any() and (weights == 0).any()
+
+
+def test_bounds_are_numpys_min_and_max() -> None:
+    rng = np.random.default_rng(14)
+    for _ in range(50):
+        uv = rng.normal(100, 50, (25, 2))
+        valid = rng.random(25) < 0.7
+        valid[0] = True
+        extra = rng.normal(100, 80, (int(rng.integers(0, 3)), 2))
+        pts = np.vstack([uv[valid], extra])
+        want = (pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max(), pts[:, 1].max())
+        assert _bounds(uv, valid, extra) == want
+    uv[3, 1] = np.nan
+    valid[3] = True
+    assert np.isnan(_bounds(uv, valid, np.zeros((0, 2)))).all()
+    # an invalid point's NaN does not count
+    valid[3] = False
+    assert not np.isnan(_bounds(uv, valid, np.zeros((0, 2)))).any()

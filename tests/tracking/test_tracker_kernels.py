@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from armtrack.estimation import measurements
 from armtrack.estimation.contour_kernel import contour_kernel
+from armtrack.geometry import arm
 from armtrack.synth.sequence import SynthOptions, make_sequence
 from armtrack.tracking import tracker as tracker_module
 from armtrack.tracking.tracker import Tracker
@@ -20,11 +21,13 @@ def test_no_kernel_is_compiled_while_tracking() -> None:
         background._shadow_test,
         background._clear_shadows,
         colour._keep_lookup,
-        measurements._blob_end,
-        measurements._sample_across,
+        sampling.blob_end_kernel,
+        sampling.sample_across,
         measurements._compare,
         tracker_module._agreement,
-        tracker_module._mark_on_body,
+        sampling.mark_on_level,
+        arm._exp_map,
+        arm._joints_kernel,
         tracker_module._bounds,
         tracker_module._sample_rows,
     ]

@@ -14,15 +14,17 @@ def test_limb_masks_are_the_back_projection_anded_with_the_foreground_and_closed
     rng = np.random.default_rng(3)
     ycc = rng.integers(0, 256, (61, 47, 3), dtype=np.uint8)
     fg = (rng.random((61, 47)) < 0.7).astype(np.uint8)
-    tables = [LimbColours((rng.random((BINS, BINS)) < p).astype(np.float32)) for p in (0.3, 0.6, 1.0)]
+    # a table that keeps every colour first, so that the removing ones' slots are not their places
+    tables = [LimbColours((rng.random((BINS, BINS)) < p).astype(np.float32)) for p in (1.0, 0.3, 0.6)]
     got = limb_masks(ycc, fg, tables)
-    for table, mask in zip(tables[:2], got[:2], strict=True):
+    for table, mask in zip(tables[1:], got[1:], strict=True):
         keep = cv2.calcBackProject([ycc], [1, 2], table.keep, [0, 256, 0, 256], 1.0)
         want = cv2.morphologyEx(fg & keep, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
         assert np.array_equal(mask, want)
         assert mask.any() and not np.array_equal(mask, fg)
     # a table that keeps every colour gives the foreground itself
-    assert got[2] is fg
+    assert got[0] is fg
+    assert not np.array_equal(got[1], got[2])
 
 
 def test_one_pass_shadow_test_clears_what_the_two_pass_test_finds() -> None:
@@ -50,3 +52,15 @@ def test_one_pass_shadow_test_clears_what_the_two_pass_test_finds() -> None:
         assert np.array_equal(part, want)
         # some pixels are shadows, not all
         assert 0 < found.sum() < mask[y0:y1, x0:x1].sum()
+
+
+def test_median_is_numpys_to_the_bit() -> None:
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 10, 11, 540):
+        for _ in range(20):
+            x = rng.normal(1.0, 0.2, n)
+            assert background._median(x) == float(np.median(x))
+    for x in (np.array([-0.0, -0.0, 1.0]), np.array([-0.0, -0.0]), np.array([1.0, np.nan, 2.0])):
+        want, got = float(np.median(x)), background._median(x)
+        assert np.array_equal(np.array(want), np.array(got), equal_nan=True)
+        assert np.signbit(want) == np.signbit(got)

@@ -25,7 +25,7 @@ from armtrack.estimation.contour_kernel import contour_kernel
 from armtrack.geometry.arm import ArmChart, ArmShape, JointPositions
 from armtrack.geometry.camera import Camera
 from armtrack.geometry.outline import cone_outline
-from armtrack.vision.sampling import BlurLevel, _bilinear, sample
+from armtrack.vision.sampling import BlurLevel, blob_end_kernel, sample, sample_across
 
 FloatArray = NDArray[np.float64]
 F32Array = NDArray[np.float32]
@@ -131,19 +131,37 @@ def contour_geometry(
     return ContourGeometry(uv, normal, width, d_uv, valid, JointPositions(*joints), d_joints, wrist_uv)
 
 
-@lru_cache(maxsize=8)
-def _constants(camera: Camera, shape: ArmShape) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+#: The camera's intrinsics and the arm's shoulder, lengths and radii, as the kernel takes them.
+_Constants = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+
+
+def _constants(camera: Camera, shape: ArmShape) -> _Constants:
     """The camera's and the arm's numbers as :func:`contour_kernel` takes them: intrinsics, the
-    shoulder, the lengths and the radii; made once per camera and arm, read-only."""
-    out = (
+    shoulder, the lengths and the radii; made once per camera and arm (read-only), or each time
+    for an arm whose numbers cannot be hashed (a shoulder given as a list or an array)."""
+    try:
+        return _cached_constants(camera, shape)
+    except TypeError:
+        return _make_constants(camera, shape)
+
+
+@lru_cache(maxsize=8)
+def _cached_constants(
+    camera: Camera, shape: ArmShape
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    out = _make_constants(camera, shape)
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+def _make_constants(camera: Camera, shape: ArmShape) -> _Constants:
+    return (
         np.array([camera.fx, camera.fy, camera.cx, camera.cy]),
         shape.shoulder_world,
         np.array([shape.upper_arm_length, shape.forearm_length, shape.hand_reach]),
         np.array([shape.upper_arm_diameter, shape.forearm_diameter]) / 2.0,
     )
-    for a in out:
-        a.flags.writeable = False
-    return out
 
 
 @lru_cache(maxsize=16)
@@ -265,7 +283,9 @@ def measure(
     n = len(geometry.uv_px)
     bias = np.ascontiguousarray(np.broadcast_to(np.asarray(bias_px, dtype=float), (n,)))
     level_b, points_b = (level, _NO_POINTS) if other is None else other
-    pts, idx, value, grad, inside, tiled, width, bias_s = _sample_across(
+    if other is not None and len(points_b) != n:
+        raise ValueError(f"measure: {len(points_b)} flags for the other level, {n} contour points")
+    pts, idx, value, grad, inside, tiled, width, bias_s = sample_across(
         geometry.uv_px,
         geometry.normal_px,
         geometry.width_px,
@@ -293,6 +313,7 @@ def measure(
         geometry.normal_px,
         geometry.d_uv_d_angles,
         len(offsets),
+        n,
         level.sigma_px,
         options.edge_fit_tol,
         options.max_shift_sigma * level.sigma_px,
@@ -301,63 +322,6 @@ def measure(
 
 
 _NO_POINTS = np.zeros(0, dtype=bool)
-
-#: What :func:`_sample_across` gives: points, contour index, value, gradient, inside, and per
-#: sample its offset, limb width and bias.
-_Samples = tuple[
-    FloatArray, NDArray[np.intp], FloatArray, FloatArray, BoolArray, FloatArray, FloatArray, FloatArray
-]
-
-
-@njit(cache=True, nogil=True)
-def _sample_across(
-    uv: FloatArray,
-    normal: FloatArray,
-    width_px: FloatArray,
-    offsets: FloatArray,
-    bias_px: FloatArray,
-    img: F32Array,
-    f: float,
-    x0: float,
-    y0: float,
-    img_b: F32Array,
-    f_b: float,
-    x0_b: float,
-    y0_b: float,
-    points_b: BoolArray,
-    has_b: bool,
-) -> _Samples:
-    """:func:`measure`'s samples, compiled: the points at ``offsets`` across each contour point,
-    the level's value, gradient and inside flag there (``img_b``'s where ``has_b`` and
-    ``points_b`` hold), and per sample its contour point, offset, limb width and bias."""
-    n = uv.shape[0]
-    s_count = offsets.shape[0]
-    m = n * s_count
-    pts = np.empty((m, 2))
-    idx = np.empty(m, dtype=np.intp)
-    tiled = np.empty(m)
-    width = np.empty(m)
-    bias = np.empty(m)
-    for p in range(n):
-        for s in range(s_count):
-            k = p * s_count + s
-            pts[k, 0] = uv[p, 0] + offsets[s] * normal[p, 0]
-            pts[k, 1] = uv[p, 1] + offsets[s] * normal[p, 1]
-            idx[k] = p
-            tiled[k] = offsets[s]
-            width[k] = width_px[p]
-            bias[k] = bias_px[p]
-    value, grad, inside = _bilinear(img, f, x0, y0, pts)
-    if has_b:
-        # the samples are independent: those of the other level's points are taken from it
-        value_b, grad_b, inside_b = _bilinear(img_b, f_b, x0_b, y0_b, pts)
-        for k in range(m):
-            if points_b[idx[k]]:
-                value[k] = value_b[k]
-                grad[k, 0] = grad_b[k, 0]
-                grad[k, 1] = grad_b[k, 1]
-                inside[k] = inside_b[k]
-    return pts, idx, value, grad, inside, tiled, width, bias
 
 
 @njit(cache=True, nogil=True)
@@ -371,6 +335,7 @@ def _compare(
     normal: FloatArray,
     d_uv: FloatArray,
     s_count: int,
+    n: int,
     sigma_px: float,
     edge_fit_tol: float,
     max_shift_px: float,
@@ -389,7 +354,6 @@ def _compare(
     (as ``np.einsum``'s), the per-point sums run over the samples in order (as ``np.bincount``'s).
     """
     m = value.shape[0]
-    n = m // s_count
     n_par = d_uv.shape[2]
     residual = np.zeros(m)
     jac = np.zeros((m, n_par))
@@ -594,7 +558,7 @@ def blob_end(
         body_args = (_NO_BODY, 1.0, 0.0, 0.0, False)
     else:
         body_args = (body.image, float(body.factor), float(body.origin_px[0]), float(body.origin_px[1]), True)
-    found, x, y = _blob_end(
+    found, x, y = blob_end_kernel(
         level.image,
         float(level.factor),
         float(level.origin_px[0]),
@@ -609,85 +573,6 @@ def blob_end(
 
 
 _NO_BODY = np.zeros((1, 1), np.float32)
-
-
-@njit(cache=True, nogil=True)
-def _blob_end(
-    img: F32Array,
-    f: float,
-    x0: float,
-    y0: float,
-    body_img: F32Array,
-    body_f: float,
-    body_x0: float,
-    body_y0: float,
-    has_body: bool,
-    origin: FloatArray,
-    dirs: FloatArray,
-    dist: FloatArray,
-    step: float,
-) -> tuple[bool, float, float]:
-    """:func:`blob_end`'s rays, compiled: (found, x, y).
-
-    Along each ray the samples inside the blob (0.5 and above, seen) are followed; the blob's end
-    is the ray's last fall onto a seen sample, where the ray starts inside and is at least 80 %
-    inside up to that fall, and does not run out of view while still inside. The farthest such
-    end wins, unless a ray still inside where it stops being seen runs on farther (the blob goes
-    on out of view: the end found is its side). The end lies between the fall's two samples,
-    where the profile crosses 0.5.
-    """
-    rays = dirs.shape[0]
-    n = dist.shape[0]
-    pts = np.empty((rays * n, 2))
-    for i in range(rays):
-        for j in range(n):
-            pts[i * n + j, 0] = origin[0] + dist[j] * dirs[i, 0]
-            pts[i * n + j, 1] = origin[1] + dist[j] * dirs[i, 1]
-    value, _, seen = _bilinear(img, f, x0, y0, pts)
-    if has_body:
-        on_body, _, _ = _bilinear(body_img, body_f, body_x0, body_y0, pts)
-        for m in range(rays * n):
-            seen[m] = seen[m] and on_body[m] <= 0.25
-    best = -1
-    best_reach = -np.inf
-    best_fall = -1
-    runs_to = -np.inf
-    for i in range(rays):
-        o = i * n
-        starts_in = seen[o] and value[o] >= 0.5
-        last_fall = -1
-        for j in range(n - 1):
-            if seen[o + j] and value[o + j] >= 0.5 and seen[o + j + 1] and not value[o + j + 1] >= 0.5:
-                last_fall = j
-        upto = max(last_fall, 0)
-        count = 0
-        for j in range(upto + 1):
-            if seen[o + j] and value[o + j] >= 0.5:
-                count += 1
-        filled = count / (upto + 1.0)
-        # the last sample the ray sees, and whether the blob is still there
-        last_seen = n - 1
-        all_seen = True
-        for j in range(n):
-            if not seen[o + j]:
-                all_seen = False
-                last_seen = max(j - 1, 0)
-                break
-        in_at_last = seen[o + last_seen] and value[o + last_seen] >= 0.5
-        exits = not all_seen and in_at_last
-        if starts_in and last_fall >= 0 and filled >= 0.8 and not exits and dist[upto] > best_reach:
-            best, best_reach, best_fall = i, dist[upto], last_fall
-        if starts_in and in_at_last:
-            runs_to = max(runs_to, dist[last_seen])
-    if best < 0 or runs_to > best_reach:
-        return False, 0.0, 0.0
-    a = value[best * n + best_fall]
-    b = value[best * n + best_fall + 1]
-    frac = (a - 0.5) / max(a - b, 1e-6)
-    d = dist[best_fall] + frac * step
-    if d >= dist[n - 1] - step:
-        return False, 0.0, 0.0  # no end within reach
-    return True, origin[0] + d * dirs[best, 0], origin[1] + d * dirs[best, 1]
 
 
 def tip_beyond_view(

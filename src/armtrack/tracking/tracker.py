@@ -79,7 +79,7 @@ from armtrack.vision.colour import (
     limb_masks,
     skin_colours,
 )
-from armtrack.vision.sampling import BlurLevel, _bilinear, blur_level, effective_sigma, sample
+from armtrack.vision.sampling import BlurLevel, blur_level, effective_sigma, mark_on_level, sample
 
 FloatArray = NDArray[np.float64]
 
@@ -858,6 +858,9 @@ class Tracker:
             opts.hand_tip_weight,
             opts.robust_scale * sigma_v,
             sigma_v**2,
+            N_STATE,
+            BIAS_UPPER,
+            BIAS_FORE,
         )
         residual = meas.residual
         if search and opts.tip_search:
@@ -1010,9 +1013,11 @@ class Tracker:
 def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     """Run the per-frame path's compiled kernels once on small inputs of the types they get.
 
-    The first run after installing compiles them (about 15 s), later runs load them from the
-    cache (a fraction of a second); either way it happens here, when the tracker is made,
-    rather than at the first tracked frame of a live stream.
+    The first run after installing compiles them (about 40 s on this project's 2-core machine),
+    later runs load them from the cache (a fraction of a second); either way it happens here,
+    when the tracker is made, rather than at the first tracked frame of a live stream
+    (``tests/tracking/test_tracker_kernels.py`` checks that no kernel gains a signature while
+    tracking).
     """
     shape = setup.arm
     down = np.array([0.0, 0.0, -1.0])
@@ -1027,7 +1032,9 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     _bounds(geom.uv_px, geom.valid, np.zeros((0, 2)))
     upper_points = np.zeros(len(geom.uv_px), dtype=bool)
     rows = (meas.jacobian, meas.d_expected_d_bias, meas.residual, meas.informative, meas.contour_index)
-    _sample_rows(*rows, upper_points, 1.0, 1.0, 1.0, 1.0)
+    _sample_rows(*rows, upper_points, 1.0, 1.0, 1.0, 1.0, N_STATE, BIAS_UPPER, BIAS_FORE)
+    # the exponential map and the joints away from a chart's centre
+    joint_positions_with_jacobian(shape, chart, np.full(N_ANGLES, 0.01))
     _leave_out_ambiguous(meas, _BodyLevel((np.ones((4, 4), np.uint8),) * 2, 1), upper_points)
     # the hand tip's rays, with and without the rest of the body to keep clear of
     blob = blur_level(np.ones((8, 8), np.uint8))
@@ -1182,7 +1189,7 @@ def _leave_out_ambiguous(
             continue
         level, box = limb
         f, x0, y0 = float(level.factor), float(level.origin_px[0]), float(level.origin_px[1])
-        _mark_on_body(bad, meas.uv_px, meas.contour_index, upper_points, upper, level.image, f, x0, y0, *box)
+        mark_on_level(bad, meas.uv_px, meas.contour_index, upper_points, upper, level.image, f, x0, y0, *box)
     if not bad.any():
         return meas
     keep = ~bad
@@ -1194,41 +1201,6 @@ def _leave_out_ambiguous(
         informative=meas.informative & keep,
         valid=meas.valid & keep,
     )
-
-
-@njit(cache=True, nogil=True)
-def _mark_on_body(
-    bad: NDArray[np.bool_],
-    uv: FloatArray,
-    index: NDArray[np.intp],
-    upper_points: NDArray[np.bool_],
-    upper: bool,
-    img: NDArray[np.float32],
-    f: float,
-    x0: float,
-    y0: float,
-    bx0: float,
-    by0: float,
-    bx1: float,
-    by1: float,
-) -> None:
-    """Mark in ``bad`` the samples of one limb's points (the upper arm's where ``upper``) that lie
-    within the box and on its blurred body pixels (above 0.25)."""
-    m = uv.shape[0]
-    near = np.zeros(m, dtype=np.bool_)
-    for k in range(m):
-        u, v = uv[k, 0], uv[k, 1]
-        near[k] = upper_points[index[k]] == upper and u >= bx0 and u <= bx1 and v >= by0 and v <= by1
-    if not near.any():
-        return
-    where = np.nonzero(near)[0]
-    pts = np.empty((where.shape[0], 2))
-    for j in range(where.shape[0]):
-        pts[j, 0] = uv[where[j], 0]
-        pts[j, 1] = uv[where[j], 1]
-    value, _, _ = _bilinear(img, f, x0, y0, pts)
-    for j in range(where.shape[0]):
-        bad[where[j]] = value[j] > 0.25
 
 
 def _best_found(found: list[_Found], floor: float, tie_points: float) -> _Found | None:
@@ -1313,7 +1285,7 @@ def _roi(
         reach = geom.wrist_uv_px + 1.6 * (geom.uv_px[-1] - geom.wrist_uv_px)
         if np.isfinite(reach).all():
             extra.append(reach)
-    lo_x, lo_y, hi_x, hi_y = _bounds(geom.uv_px, geom.valid, np.array(extra).reshape(-1, 2))
+    lo_x, lo_y, hi_x, hi_y = _bounds(geom.uv_px, geom.valid, np.array(extra, dtype=float).reshape(-1, 2))
     sigma = effective_sigma(coarsest)
     margin = max(abs(o) for o in opts.measurement.offsets) * sigma + 3.0 * sigma + 4.0
     x0 = int(max(0, math.floor(lo_x - margin)))
@@ -1339,24 +1311,29 @@ def _sample_rows(
     hand_tip_weight: float,
     robust_sigma: float,
     value_var: float,
+    n_state: int,
+    bias_upper: int,
+    bias_fore: int,
 ) -> tuple[FloatArray, FloatArray]:
     """The samples' rows of the measurement Jacobian over the whole state (the angles', and the
     edge bias of the sample's limb) and their weights: Cauchy-robust inverse variances where
     informative, scaled per contour point by ``point_weight`` (the last point, the hand tip, by
-    ``hand_tip_weight`` more); the array formulation's arithmetic, compiled."""
+    ``hand_tip_weight`` more); the array formulation's arithmetic, compiled. The state's layout
+    comes in as arguments, not as globals: numba freezes a global into the cached kernel, and
+    a change to ``estimation/dynamics.py`` would not invalidate the cache of this file."""
     m = residual.shape[0]
     n_points = upper_points.shape[0]
-    h = np.zeros((m, N_STATE))
+    h = np.zeros((m, n_state))
     weights = np.zeros(m)
     tip_weight = point_weight * hand_tip_weight
     for k in range(m):
-        for q in range(N_ANGLES):
+        for q in range(jacobian.shape[1]):
             h[k, q] = jacobian[k, q]
         p = index[k]
         if upper_points[p]:
-            h[k, BIAS_UPPER] = -d_expected_d_bias[k]
+            h[k, bias_upper] = -d_expected_d_bias[k]
         else:
-            h[k, BIAS_FORE] = -d_expected_d_bias[k]
+            h[k, bias_fore] = -d_expected_d_bias[k]
         scaled = residual[k] / robust_sigma
         w = 1.0 / (value_var * (1.0 + scaled * scaled)) if informative[k] else 0.0
         weights[k] = w * (tip_weight if p == n_points - 1 else point_weight)

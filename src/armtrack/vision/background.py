@@ -185,14 +185,17 @@ def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
 
 
 def _median(values: NDArray[np.float64]) -> float:
-    """``np.median`` of a non-empty 1-D array without NaN, to the bit (the mean of the middle
-    two for an even count), without its generality's cost (50 against 6 µs for 540 values)."""
+    """``np.median`` of a non-empty 1-D array, to the bit, without its generality's cost (50
+    against 6 µs for 540 values): NaN where any value is; else the middle value, or the mean of
+    the middle two for an even count, summed from +0 as ``np.mean`` sums (so that -0 becomes +0)."""
+    if np.isnan(values).any():
+        return float("nan")
     n = len(values)
     k = n // 2
     if n % 2:
-        return float(np.partition(values, k)[k])
+        return 0.0 + float(np.partition(values, k)[k])
     part = np.partition(values, (k - 1, k))
-    return (float(part[k - 1]) + float(part[k])) / 2.0
+    return (0.0 + float(part[k - 1]) + float(part[k])) / 2.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -285,13 +288,14 @@ def _suppress_shadows(
 
 
 def _shadow(model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int], mask: U8Array) -> U8Array:
-    """1 where a foreground pixel is explained as a shadow of the background."""
+    """1 where a foreground pixel is explained as a shadow of the background, where the model
+    averages the test somewhere in the rectangle (elsewhere :func:`_clear_shadows` does it)."""
     x0, y0, x1, y1 = roi
     opts = model.options
     lo, hi = opts.shadow_ratio
     err, ratio = _shadow_departure(ycc, model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1])
     averaged = model._shadow_averaged
-    if averaged is not None and averaged[y0:y1, x0:x1].any():
+    if averaged is not None:  # and averaged somewhere in the rectangle: see _suppress_shadows
         # the mean over the window's shadow candidates only: a limb's pixel beside the plain
         # background keeps its full departure rather than one diluted by the background's zeros
         window = (opts.shadow_window_px, opts.shadow_window_px)

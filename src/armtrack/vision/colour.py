@@ -25,6 +25,9 @@ F32Array = NDArray[np.float32]
 
 BINS = 32
 _RANGES = [0, 256, 0, 256]
+#: An 8-bit value's bin is ``value >> _SHIFT`` (BINS a power of two, as the lookup assumes).
+_SHIFT = 8 - (BINS.bit_length() - 1)
+assert 256 >> _SHIFT == BINS, "BINS must be a power of two up to 256"
 
 
 @dataclass(frozen=True)
@@ -121,6 +124,8 @@ def limb_masks(ycc: U8Array, foreground: U8Array, colours: Sequence[LimbColours]
     A limb whose table keeps every colour gets ``foreground`` itself (the same object), so
     that callers can tell two limbs' masks are the same without comparing their pixels.
     """
+    if ycc.shape[:2] != foreground.shape:
+        raise ValueError(f"limb_masks: colours of {ycc.shape[:2]}, foreground of {foreground.shape}")
     removing = [i for i, c in enumerate(colours) if c.removes_anything]
     out = [foreground] * len(colours)
     if not removing:
@@ -128,7 +133,7 @@ def limb_masks(ycc: U8Array, foreground: U8Array, colours: Sequence[LimbColours]
     # OpenCV's back projection (calcBackProject over _RANGES) with a table of 0 and 1, ANDed
     # with the foreground: the same pixels, with one pass over them for all the limbs
     tables = np.stack([colours[i].table for i in removing])
-    kept = _keep_lookup(ycc, foreground, tables, 8 - (BINS.bit_length() - 1))
+    kept = _keep_lookup(ycc, foreground, tables, _SHIFT)
     for slot, i in enumerate(removing):
         # a closing fills the speckle where a limb's shaded side strays into the rest's colours
         out[i] = np.asarray(cv2.morphologyEx(kept[slot], cv2.MORPH_CLOSE, _CLOSE_KERNEL), dtype=np.uint8)

@@ -18,6 +18,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 F32Array = NDArray[np.float32]
+BoolArray = NDArray[np.bool_]
 FloatArray = NDArray[np.float64]
 
 #: The paper's blur of the foreground mask, pixels.
@@ -127,3 +128,180 @@ def _bilinear(
         grad[i, 0] = ((1 - ay) * (i01 - i00) + ay * (i11 - i10)) / f
         grad[i, 1] = ((1 - ax) * (i10 - i00) + ax * (i11 - i01)) / f
     return value, grad, inside
+
+
+# The compiled kernels below call ``_bilinear`` and so live in its file: numba's on-disk cache is
+# invalidated only when a kernel's own file changes, not a file it calls into (numba/numba#8396),
+# so a kernel elsewhere calling ``_bilinear`` would keep a stale copy of it after an edit here.
+
+#: What :func:`sample_across` gives: points, contour index, value, gradient, inside, and per
+#: sample its offset, limb width and bias.
+Samples = tuple[
+    FloatArray, NDArray[np.intp], FloatArray, FloatArray, BoolArray, FloatArray, FloatArray, FloatArray
+]
+
+
+@njit(cache=True, nogil=True)
+def sample_across(
+    uv: FloatArray,
+    normal: FloatArray,
+    width_px: FloatArray,
+    offsets: FloatArray,
+    bias_px: FloatArray,
+    img: F32Array,
+    f: float,
+    x0: float,
+    y0: float,
+    img_b: F32Array,
+    f_b: float,
+    x0_b: float,
+    y0_b: float,
+    points_b: BoolArray,
+    has_b: bool,
+) -> Samples:
+    """The samples of ``armtrack.estimation.measurements.measure``, compiled: the points at
+    ``offsets`` across each contour point, the level's value, gradient and inside flag there
+    (``img_b``'s where ``has_b`` and ``points_b`` hold), and per sample its contour point,
+    offset, limb width and bias."""
+    n = uv.shape[0]
+    s_count = offsets.shape[0]
+    m = n * s_count
+    pts = np.empty((m, 2))
+    idx = np.empty(m, dtype=np.intp)
+    tiled = np.empty(m)
+    width = np.empty(m)
+    bias = np.empty(m)
+    for p in range(n):
+        for s in range(s_count):
+            k = p * s_count + s
+            pts[k, 0] = uv[p, 0] + offsets[s] * normal[p, 0]
+            pts[k, 1] = uv[p, 1] + offsets[s] * normal[p, 1]
+            idx[k] = p
+            tiled[k] = offsets[s]
+            width[k] = width_px[p]
+            bias[k] = bias_px[p]
+    value, grad, inside = _bilinear(img, f, x0, y0, pts)
+    if has_b:
+        # the samples are independent: those of the other level's points are taken from it
+        value_b, grad_b, inside_b = _bilinear(img_b, f_b, x0_b, y0_b, pts)
+        for k in range(m):
+            if points_b[idx[k]]:
+                value[k] = value_b[k]
+                grad[k, 0] = grad_b[k, 0]
+                grad[k, 1] = grad_b[k, 1]
+                inside[k] = inside_b[k]
+    return pts, idx, value, grad, inside, tiled, width, bias
+
+
+@njit(cache=True, nogil=True)
+def blob_end_kernel(
+    img: F32Array,
+    f: float,
+    x0: float,
+    y0: float,
+    body_img: F32Array,
+    body_f: float,
+    body_x0: float,
+    body_y0: float,
+    has_body: bool,
+    origin: FloatArray,
+    dirs: FloatArray,
+    dist: FloatArray,
+    step: float,
+) -> tuple[bool, float, float]:
+    """``armtrack.estimation.measurements.blob_end``'s rays, compiled: (found, x, y).
+
+    Along each ray the samples inside the blob (0.5 and above, seen) are followed; the blob's end
+    is the ray's last fall onto a seen sample, where the ray starts inside and is at least 80 %
+    inside up to that fall, and does not run out of view while still inside. The farthest such
+    end wins, unless a ray still inside where it stops being seen runs on farther (the blob goes
+    on out of view: the end found is its side). The end lies between the fall's two samples,
+    where the profile crosses 0.5.
+    """
+    rays = dirs.shape[0]
+    n = dist.shape[0]
+    pts = np.empty((rays * n, 2))
+    for i in range(rays):
+        for j in range(n):
+            pts[i * n + j, 0] = origin[0] + dist[j] * dirs[i, 0]
+            pts[i * n + j, 1] = origin[1] + dist[j] * dirs[i, 1]
+    value, _, seen = _bilinear(img, f, x0, y0, pts)
+    if has_body:
+        on_body, _, _ = _bilinear(body_img, body_f, body_x0, body_y0, pts)
+        for m in range(rays * n):
+            seen[m] = seen[m] and on_body[m] <= 0.25
+    best = -1
+    best_reach = -np.inf
+    best_fall = -1
+    runs_to = -np.inf
+    for i in range(rays):
+        o = i * n
+        starts_in = seen[o] and value[o] >= 0.5
+        last_fall = -1
+        for j in range(n - 1):
+            if seen[o + j] and value[o + j] >= 0.5 and seen[o + j + 1] and not value[o + j + 1] >= 0.5:
+                last_fall = j
+        upto = max(last_fall, 0)
+        count = 0
+        for j in range(upto + 1):
+            if seen[o + j] and value[o + j] >= 0.5:
+                count += 1
+        filled = count / (upto + 1.0)
+        # the last sample the ray sees, and whether the blob is still there
+        last_seen = n - 1
+        all_seen = True
+        for j in range(n):
+            if not seen[o + j]:
+                all_seen = False
+                last_seen = max(j - 1, 0)
+                break
+        in_at_last = seen[o + last_seen] and value[o + last_seen] >= 0.5
+        exits = not all_seen and in_at_last
+        if starts_in and last_fall >= 0 and filled >= 0.8 and not exits and dist[upto] > best_reach:
+            best, best_reach, best_fall = i, dist[upto], last_fall
+        if starts_in and in_at_last:
+            runs_to = max(runs_to, dist[last_seen])
+    if best < 0 or runs_to > best_reach:
+        return False, 0.0, 0.0
+    a = value[best * n + best_fall]
+    b = value[best * n + best_fall + 1]
+    frac = (a - 0.5) / max(a - b, 1e-6)
+    d = dist[best_fall] + frac * step
+    if d >= dist[n - 1] - step:
+        return False, 0.0, 0.0  # no end within reach
+    return True, origin[0] + d * dirs[best, 0], origin[1] + d * dirs[best, 1]
+
+
+@njit(cache=True, nogil=True)
+def mark_on_level(
+    bad: NDArray[np.bool_],
+    uv: FloatArray,
+    index: NDArray[np.intp],
+    upper_points: NDArray[np.bool_],
+    upper: bool,
+    img: NDArray[np.float32],
+    f: float,
+    x0: float,
+    y0: float,
+    bx0: float,
+    by0: float,
+    bx1: float,
+    by1: float,
+) -> None:
+    """Mark in ``bad`` the samples of one limb's points (the upper arm's where ``upper``) that lie
+    within the box and on its blurred body pixels (above 0.25)."""
+    m = uv.shape[0]
+    near = np.zeros(m, dtype=np.bool_)
+    for k in range(m):
+        u, v = uv[k, 0], uv[k, 1]
+        near[k] = upper_points[index[k]] == upper and u >= bx0 and u <= bx1 and v >= by0 and v <= by1
+    if not near.any():
+        return
+    where = np.nonzero(near)[0]
+    pts = np.empty((where.shape[0], 2))
+    for j in range(where.shape[0]):
+        pts[j, 0] = uv[where[j], 0]
+        pts[j, 1] = uv[where[j], 1]
+    value, _, _ = _bilinear(img, f, x0, y0, pts)
+    for j in range(where.shape[0]):
+        bad[where[j]] = value[j] > 0.25
