@@ -5,6 +5,10 @@ across an edge matches the model's. Coarser levels (the paper's proposed multi-r
 measurements) area-average the mask by an integer factor and blur it again, widening the range
 over which an edge is seen. All coordinates in and out are full-resolution pixels
 ``(x, y) = (column, row)``; the conversion to a level's ``[row, col]`` indexing is here only.
+
+The compiled kernels that sample a level for other modules (the samples across the contour for
+``estimation.measurements.measure``, the hand tip's rays for its ``blob_end``, the samples on
+the rest of the body for the tracker) live here too, beside the bilinear sampler they call.
 """
 
 from __future__ import annotations
