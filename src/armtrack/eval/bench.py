@@ -93,8 +93,8 @@ def track_sequence(
     tracker_options : TrackerOptions, optional
         Default: ``TrackerOptions()``.
     images : iterable of (H, W, 3) uint8 BGR arrays, optional
-        The sequence's frames already rendered (e.g. read back from its folder); default:
-        render them.
+        The sequence's frames already rendered (e.g. read back from its folder), from its first
+        on; where they end before the sequence does, so does the track. Default: render them.
     on_frame : callable, optional
         Called with each result (for a progress bar).
     """
@@ -106,7 +106,10 @@ def track_sequence(
     source = iter(images) if images is not None else None
     for i in range(len(seq)):
         t0 = time.perf_counter()
-        image = seq.render(i) if source is None else next(source)
+        image = seq.render(i) if source is None else next(source, None)
+        if image is None:
+            frame_s = frame_s[:i]
+            break
         t1 = time.perf_counter()
         result = tracker.process(image, i / fps, i)
         frame_s[i] = time.perf_counter() - t1
@@ -358,10 +361,15 @@ def measure(
             progress("render", i + 1, n)
     render_s = time.perf_counter() - t0
     timed = slice(n_bg + opts.warmup, n)
-    runs = [_track_timed(seq, images, tracker_options, progress) for _ in range(opts.repeat)]
-    fps_runs = [_fps(f[timed]) for _, f in runs]
+
+    def tracked(result: FrameResult) -> None:
+        if progress is not None:
+            progress("track", result.frame + 1, n)
+
+    runs = [track_sequence(seq, tracker_options, images=images, on_frame=tracked) for _ in range(opts.repeat)]
+    fps_runs = [run.tracker_fps(timed.start) for run in runs]
     fastest = int(np.argmax(fps_runs))
-    results, frame_s = runs[fastest]
+    results, frame_s = runs[fastest].results, runs[fastest].frame_s
     ms = 1e3 * frame_s[timed]
     timed_results = results[timed]
     keys: list[str] = []
@@ -390,32 +398,6 @@ def measure(
         machine=machine_info(),
         fps_runs=fps_runs,
     )
-
-
-def _fps(frame_s: NDArray[np.float64]) -> float:
-    """Frames per second over frames that took ``frame_s`` seconds each (NaN if no time)."""
-    total_s = float(np.sum(frame_s))
-    return len(frame_s) / total_s if total_s > 0 else float("nan")
-
-
-def _track_timed(
-    seq: Sequence,
-    images: list[NDArray[np.uint8]],
-    tracker_options: TrackerOptions | None,
-    progress: Callable[[str, int, int], None] | None,
-) -> tuple[list[FrameResult], NDArray[np.float64]]:
-    """A new tracker over the frames: its results and the seconds of each ``process`` call."""
-    tracker = Tracker(seq.setup, tracker_options or TrackerOptions())
-    fps_in = seq.opts.fps
-    frame_s = np.zeros(len(images))
-    results: list[FrameResult] = []
-    for i, image in enumerate(images):
-        t1 = time.perf_counter()
-        results.append(tracker.process(image, i / fps_in, i))
-        frame_s[i] = time.perf_counter() - t1
-        if progress is not None:
-            progress("track", i + 1, len(images))
-    return results, frame_s
 
 
 def _pick_core() -> int | None:
