@@ -146,9 +146,7 @@ def _constants(camera: Camera, shape: ArmShape) -> _Constants:
 
 
 @lru_cache(maxsize=8)
-def _cached_constants(
-    camera: Camera, shape: ArmShape
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+def _cached_constants(camera: Camera, shape: ArmShape) -> _Constants:
     out = _make_constants(camera, shape)
     for a in out:
         a.flags.writeable = False
@@ -291,14 +289,8 @@ def measure(
         geometry.width_px,
         offsets,
         bias,
-        level.image,
-        float(level.factor),
-        float(level.origin_px[0]),
-        float(level.origin_px[1]),
-        level_b.image,
-        float(level_b.factor),
-        float(level_b.origin_px[0]),
-        float(level_b.origin_px[1]),
+        *level.kernel_args,
+        *level_b.kernel_args,
         np.ascontiguousarray(points_b),
         other is not None,
     )
@@ -554,16 +546,11 @@ def blob_end(
     dist = np.arange(start_px, far_px, step)
     if len(dist) < 2 or len(dirs) == 0:  # a short tip on a coarse level: no profile to find an end in
         return None
-    if body is None:
-        body_args = (_NO_BODY, 1.0, 0.0, 0.0, False)
-    else:
-        body_args = (body.image, float(body.factor), float(body.origin_px[0]), float(body.origin_px[1]), True)
+    body_args: tuple[F32Array, float, float, float, bool] = (
+        (_NO_BODY, 1.0, 0.0, 0.0, False) if body is None else (*body.kernel_args, True)
+    )
     found, x, y = blob_end_kernel(
-        level.image,
-        float(level.factor),
-        float(level.origin_px[0]),
-        float(level.origin_px[1]),
-        *body_args,
+        *(level.kernel_args + body_args),
         np.asarray(origin_px, dtype=float),
         np.ascontiguousarray(dirs, dtype=float),
         dist,

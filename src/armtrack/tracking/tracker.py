@@ -1188,8 +1188,7 @@ def _leave_out_ambiguous(
         if limb is None:
             continue
         level, box = limb
-        f, x0, y0 = float(level.factor), float(level.origin_px[0]), float(level.origin_px[1])
-        mark_on_level(bad, meas.uv_px, meas.contour_index, upper_points, upper, level.image, f, x0, y0, *box)
+        mark_on_level(bad, meas.uv_px, meas.contour_index, upper_points, upper, *level.kernel_args, *box)
     if not bad.any():
         return meas
     keep = ~bad

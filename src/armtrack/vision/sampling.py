@@ -50,6 +50,11 @@ class BlurLevel:
     origin_px: tuple[int, int]
     sigma_px: float
 
+    @property
+    def kernel_args(self) -> tuple[F32Array, float, float, float]:
+        """``(image, factor, x0, y0)`` as the compiled samplers take them (floats for the rest)."""
+        return self.image, float(self.factor), float(self.origin_px[0]), float(self.origin_px[1])
+
 
 def effective_sigma(factor: int, sigma_px: float = PAPER_SIGMA_PX) -> float:
     """Blur of a level in full-resolution pixels: the Gaussian plus the box of the area average."""
@@ -96,8 +101,7 @@ def sample(level: BlurLevel, uv_px: FloatArray) -> tuple[FloatArray, FloatArray,
         Gradient with respect to full-resolution ``(x, y)`` (0 outside).
     inside : (M,) bool array
     """
-    x0, y0 = level.origin_px
-    return _bilinear(level.image, float(level.factor), float(x0), float(y0), np.asarray(uv_px, dtype=float))
+    return _bilinear(*level.kernel_args, np.asarray(uv_px, dtype=float))
 
 
 @njit(cache=True, nogil=True)
