@@ -56,8 +56,9 @@ class LimbColours:
 
     keep: F32Array
 
-    @property
+    @cached_property
     def removes_anything(self) -> bool:
+        """Whether the table removes any colour (asked for every limb on every frame)."""
         return bool((self.keep == 0).any())
 
     @cached_property

@@ -244,6 +244,10 @@ def blob_end_kernel(
     runs_to = -np.inf
     for i in range(rays):
         o = i * n
+        # the blob must reach from the start of the ray; its end is the last fall, so that a hole
+        # in the mask (a shaded side, a watch) does not cut the hand short, as long as most of the
+        # ray up to that fall lies inside; a fall counts only onto a seen sample: leaving the
+        # image is not the hand's end
         starts_in = seen[o] and value[o] >= 0.5
         last_fall = -1
         for j in range(n - 1):
@@ -264,9 +268,15 @@ def blob_end_kernel(
                 last_seen = max(j - 1, 0)
                 break
         in_at_last = seen[o + last_seen] and value[o + last_seen] >= 0.5
+        # a ray whose blob runs out of the image has no end in view: the tip may be beyond
         exits = not all_seen and in_at_last
         if starts_in and last_fall >= 0 and filled >= 0.8 and not exits and dist[upto] > best_reach:
             best, best_reach, best_fall = i, dist[upto], last_fall
+        # a ray still inside the blob where it leaves the image or the search, farther out than
+        # the best end, says that the hand goes on: the end found is the blob's side, not its tip
+        # (a ray that crosses a gap into another blob running out of view counts too: then no
+        # tip is found, where one might be; asking the ray to stay mostly inside lost more than
+        # it won, 69 % against 74 % of frames tracked on docs/figures.py)
         if starts_in and in_at_last:
             runs_to = max(runs_to, dist[last_seen])
     if best < 0 or runs_to > best_reach:
