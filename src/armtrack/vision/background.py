@@ -318,11 +318,30 @@ def _shadow_departure(ycc: U8Array, inv_luma: F32Array, chroma_offset: F32Array)
     ratio = np.empty((h, w), dtype=np.float32)
     for r in range(h):
         for c in range(w):
-            q = np.float32(ycc[r, c, 0]) * inv_luma[r, c]
-            ratio[r, c] = q
-            err[r, c, 0] = np.float32(ycc[r, c, 1]) - np.float32(128.0) - chroma_offset[r, c, 0] * q
-            err[r, c, 1] = np.float32(ycc[r, c, 2]) - np.float32(128.0) - chroma_offset[r, c, 1] * q
+            ratio[r, c] = _ratio(ycc, inv_luma, r, c)
+            err[r, c, 0], err[r, c, 1] = _departures(ycc, chroma_offset, r, c, ratio[r, c])
     return err, ratio
+
+
+@njit(cache=True, nogil=True)
+def _ratio(ycc: U8Array, inv_luma: F32Array, r: int, c: int) -> float:
+    """One pixel's luminance over the background's (a float32, as are the departures)."""
+    return np.float32(ycc[r, c, 0]) * inv_luma[r, c]
+
+
+@njit(cache=True, nogil=True)
+def _departures(ycc: U8Array, chroma_offset: F32Array, r: int, c: int, q: float) -> tuple[float, float]:
+    """One pixel's chroma departures from the background's chroma scaled by the ratio ``q``."""
+    e0 = np.float32(ycc[r, c, 1]) - np.float32(128.0) - chroma_offset[r, c, 0] * q
+    e1 = np.float32(ycc[r, c, 2]) - np.float32(128.0) - chroma_offset[r, c, 1] * q
+    return e0, e1
+
+
+@njit(cache=True, nogil=True)
+def _is_shadow(q: float, e0: float, e1: float, tol: float, lo: float, hi: float) -> bool:
+    """A foreground pixel darker than the background within the shadow's ratios, whose chroma
+    departures are within the tolerance."""
+    return lo <= q <= hi and abs(e0) <= tol and abs(e1) <= tol
 
 
 @njit(cache=True, nogil=True)
@@ -335,9 +354,7 @@ def _shadow_test(
     out = np.zeros((h, w), dtype=np.uint8)
     for r in range(h):
         for c in range(w):
-            if mask[r, c] != 1 or ratio[r, c] < lo or ratio[r, c] > hi:
-                continue
-            if abs(err[r, c, 0]) <= tol[r, c] and abs(err[r, c, 1]) <= tol[r, c]:
+            if mask[r, c] == 1 and _is_shadow(ratio[r, c], err[r, c, 0], err[r, c, 1], tol[r, c], lo, hi):
                 out[r, c] = 1
     return out
 
@@ -359,10 +376,9 @@ def _clear_shadows(
         for c in range(w):
             if mask[r, c] != 1:
                 continue
-            q = np.float32(ycc[r, c, 0]) * inv_luma[r, c]
-            if q < lo or q > hi:
+            q = _ratio(ycc, inv_luma, r, c)
+            if not lo <= q <= hi:  # the departures are read only where the ratio can be a shadow's
                 continue
-            e0 = np.float32(ycc[r, c, 1]) - np.float32(128.0) - chroma_offset[r, c, 0] * q
-            e1 = np.float32(ycc[r, c, 2]) - np.float32(128.0) - chroma_offset[r, c, 1] * q
-            if abs(e0) <= tol[r, c] and abs(e1) <= tol[r, c]:
+            e0, e1 = _departures(ycc, chroma_offset, r, c, q)
+            if _is_shadow(q, e0, e1, tol[r, c], lo, hi):
                 mask[r, c] = 0
