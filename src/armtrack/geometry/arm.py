@@ -61,6 +61,10 @@ class ArmPose:
     upper_dir: FloatArray
     fore_dir: FloatArray
 
+    def flexion_within(self, max_flexion: float) -> bool:
+        """Whether the elbow bends no more than ``max_flexion`` radians (0 is a straight arm)."""
+        return float(self.upper_dir @ self.fore_dir) >= math.cos(max_flexion)
+
 
 @dataclass(frozen=True, eq=False)
 class JointPositions:

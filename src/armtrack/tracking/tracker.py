@@ -49,6 +49,7 @@ from armtrack.geometry.arm import (
     ArmShape,
     JointPositions,
     angles_from_pose,
+    chart_from_direction,
     joint_angles,
     joint_positions,
     joint_positions_with_jacobian,
@@ -664,12 +665,11 @@ class Tracker:
         arm = self.setup.arm
         pose, _, _ = pose_from_angles(chart, post.mean[:N_ANGLES])
         hand = joint_positions(arm, pose).hand
-        cos_limit = math.cos(opts.max_elbow_flexion)
         others = [
             p
             for p in mirror_poses(self.camera, arm, pose)
             if float(np.linalg.norm(joint_positions(arm, p).hand - hand)) >= opts.mirror_min_m
-            and float(p.upper_dir @ p.fore_dir) >= cos_limit
+            and p.flexion_within(opts.max_elbow_flexion)
         ]
         if not others:
             return None
@@ -715,7 +715,7 @@ class Tracker:
         best = support * judged
         result = None
         for cand_pose in tip_poses(self.camera, self.setup.arm, pose.upper_dir, tip_uv_px):
-            if float(cand_pose.upper_dir @ cand_pose.fore_dir) < math.cos(opts.max_elbow_flexion):
+            if not cand_pose.flexion_within(opts.max_elbow_flexion):
                 continue
             refined = self._refine(cand_pose, time_s, post.mean[BIASES], track.colours, levels)
             if refined is None:
@@ -1427,9 +1427,9 @@ def _limb_support(meas: Measurements, points_per_edge: int) -> list[tuple[float,
 def _apply_joint_limits(chart: ArmChart, state: Gaussian, max_flexion: float) -> Gaussian:
     """Keep the elbow within its range by pulling the forearm toward the limit if it passed it."""
     pose, _, _ = pose_from_angles(chart, state.mean[:N_ANGLES])
-    cos_flex = float(pose.upper_dir @ pose.fore_dir)
-    if cos_flex >= math.cos(max_flexion):
+    if pose.flexion_within(max_flexion):
         return state
+    cos_flex = float(pose.upper_dir @ pose.fore_dir)
     # rotate the forearm direction in the plane of both segments to the limit
     up = pose.upper_dir
     perp = pose.fore_dir - cos_flex * up
@@ -1437,8 +1437,6 @@ def _apply_joint_limits(chart: ArmChart, state: Gaussian, max_flexion: float) ->
     # folded exactly back: any direction across the upper arm will do
     perp = perp / norm if norm > 1e-9 else tangent_basis(up)[0]
     fore = math.cos(max_flexion) * up + math.sin(max_flexion) * perp
-    from armtrack.geometry.arm import chart_from_direction
-
     mean = state.mean.copy()
     mean[2:4] = chart_from_direction(chart.fore, fore)
     return replace(state, mean=mean)
