@@ -90,6 +90,17 @@ def test_bench_rejects_no_repeat(capsys: pytest.CaptureFixture[str]) -> None:
     assert "--repeat must be at least 1, got 0" in capsys.readouterr().err
 
 
+def test_bench_refuses_the_other_modes_options(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "--sweep", "--seed", "2", "--repeat", "5"]) == 2
+    assert "--seed, --repeat apply only to the timing (without --sweep)" in capsys.readouterr().err
+    assert main(["bench", "--quick"]) == 2
+    assert "--quick applies only to the sweep (--sweep)" in capsys.readouterr().err
+    # a default given explicitly, as the parser converts it ("1/3"), is not a mistake: the
+    # refusal comes from --frames 0 further on, not from --speed
+    assert main(["bench", "--speed", "1/3", "--workers", "2", "--frames", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "armtrack: bench: --frames must be at least 1, got 0"
+
+
 # ---------------------------------------------------------------------------- sweep logic
 def _r(
     name: str, speed: float, share: float, loss_at: float | None, rms: float | None, n: int = 100

@@ -77,6 +77,26 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     g.add_argument("--quick", action="store_true", help="2 clips, 1 reach, 4 s each (for tests and CI)")
     add_tracker_arguments(p)
     p.set_defaults(func=run)
+    # the defaults as parsed (a string default goes through its option's type, as "1/3" does)
+    defaults = vars(p.parse_args([]))
+    p.set_defaults(mode_defaults={dest: defaults[dest] for dest in _TIMING + _SWEEP})
+
+
+#: Options of the timing alone and of the sweep alone (by argparse ``dest``).
+_TIMING = ("frames", "warmup", "speed", "seed", "repeat", "in_process")
+_SWEEP = ("speeds", "plot", "mocap_dir", "reaches", "workers", "quick")
+
+
+def _refuse_other_mode(args: argparse.Namespace) -> None:
+    """A timing option given to the sweep, or a sweep option to the timing, is a mistake the
+    user should hear of rather than have ignored."""
+    other = _TIMING if args.sweep else _SWEEP
+    given = [d for d in other if getattr(args, d) != args.mode_defaults[d]]
+    if given:
+        flags = ", ".join("--" + d.replace("_", "-") for d in given)
+        mode = "the timing (without --sweep)" if args.sweep else "the sweep (--sweep)"
+        verb = "applies" if len(given) == 1 else "apply"
+        raise UserError(f"bench: {flags} {verb} only to {mode}")
 
 
 def _progress_bar(total: int, desc: str) -> Any:
@@ -90,6 +110,7 @@ def _progress_bar(total: int, desc: str) -> Any:
 def run(args: argparse.Namespace) -> int:
     if args.background_frames is not None:
         raise UserError("bench: --background-frames does not apply (the synthetic sequence has 40)")
+    _refuse_other_mode(args)
     tracker_options = tracker_options_from_args(args)
     if args.sweep:
         return _run_sweep(args, tracker_options)
