@@ -3,7 +3,8 @@
 Run by hand (about ten minutes on 2 cores): ``.venv/bin/python docs/conditions.py``. Tracks the
 same four synthetic sequences (reaches with seeds 0-2 and the wave-hello clip, 10 s at the
 paper's 1/3 speed, shadows and noise on) under each condition and prints a Markdown table of
-the tracked share, the hand-tip RMS error and how many sequences had no loss.
+the tracked share, the hand-tip RMS error and how many sequences had no loss. ``--option
+name=value`` sets a ``TrackerOptions`` field, as in ``devset.py``.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import json
 import multiprocessing as mp
 import statistics
 from pathlib import Path
+
+from devset import tracker_options
 
 from armtrack.eval.bench import limit_threads, score_synthetic
 from armtrack.synth.sequence import SynthOptions
@@ -39,19 +42,23 @@ CONDITIONS: list[tuple[str, dict[str, object]]] = [
 ]
 
 
-def run(job: tuple[int, int, float]) -> tuple[int, int, dict[str, object]]:
-    ci, si, speed = job
+def run(job: tuple[int, int, float, list[str]]) -> tuple[int, int, dict[str, object]]:
+    ci, si, speed, assignments = job
     kwargs = {**SEQUENCES[si], **CONDITIONS[ci][1]}
     options = SynthOptions(speed=speed, seconds=10.0, **kwargs)  # type: ignore[arg-type]
-    return ci, si, score_synthetic(options).to_dict()
+    return ci, si, score_synthetic(options, tracker_options(assignments)).to_dict()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--speed", type=float, default=1 / 3, help="motion speed factor (1 = natural)")
     ap.add_argument("--json", action="store_true", help="print the per-sequence figures as JSON")
+    ap.add_argument("--option", action="append", default=[], help="a TrackerOptions field, name=value")
     args = ap.parse_args()
-    jobs = [(ci, si, args.speed) for ci in range(len(CONDITIONS)) for si in range(len(SEQUENCES))]
+    tracker_options(args.option)  # a bad option fails here, not in every worker
+    jobs = [
+        (ci, si, args.speed, args.option) for ci in range(len(CONDITIONS)) for si in range(len(SEQUENCES))
+    ]
     with mp.Pool(2, initializer=limit_threads) as pool:
         results = pool.map(run, jobs)
     if args.json:
