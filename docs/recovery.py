@@ -5,7 +5,9 @@ Run by hand (about two minutes on 2 cores): ``.venv/bin/python docs/recovery.py 
 Reaches with seeds 0-2, 8 s each; at 3 s into the motion the arm either jumps to another pose
 (``cut_at``, back to the reach later) or leaves the view for a second (``leave_at``). Prints, per
 sequence, the frames tracked, the loss episodes (runs of frames with the hand 10 cm or more
-off), the longest time from a loss to the next tracked frame, and whether the track ends lost.
+off), the longest time from a loss to the next tracked frame (and the same counted from the
+frame the hand tip came back into the image, where it had left it), and whether the track ends
+lost.
 """
 
 from __future__ import annotations
@@ -37,14 +39,19 @@ def main() -> None:
     jobs = [(kind, seed, args.speed, args.option) for kind in ("cut", "leave") for seed in (0, 1, 2)]
     with mp.Pool(2, initializer=limit_threads) as pool:
         results = pool.map(run, jobs)
-    print("| event | seed | tracked | loss episodes | longest recovery (s) | lost at the end |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print(
+        "| event | seed | tracked | loss episodes | longest recovery (s) "
+        "| the same, once the hand is back in view (s) | lost at the end |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for (kind, seed, _, _), d in results:
-        longest = d["longest_recovery_s"]
         share = float(d["tracked_share"])  # type: ignore[arg-type]
-        recovery = "-" if longest is None else f"{float(longest):.2f}"  # type: ignore[arg-type]
+        recovery, in_view = (
+            "-" if v is None else f"{float(v):.2f}"  # type: ignore[arg-type]
+            for v in (d["longest_recovery_s"], d["longest_recovery_in_view_s"])
+        )
         end = "yes" if d["lost_at_end"] else "no"
-        print(f"| {kind} | {seed} | {share:.0%} | {d['loss_episodes']} | {recovery} | {end} |")
+        print(f"| {kind} | {seed} | {share:.0%} | {d['loss_episodes']} | {recovery} | {in_view} | {end} |")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -10,7 +11,7 @@ import pytest
 from eval_seq import FPS, HOLD, MARKS_WORLD, ROUNDS, START, Seq
 
 from armtrack.errors import UserError
-from armtrack.eval.metrics import EvalOptions, align, evaluate
+from armtrack.eval.metrics import EvalOptions, align, evaluate, hand_in_view, score
 from armtrack.io.setup import load_setup
 from armtrack.io.track_csv import read_table
 
@@ -102,12 +103,46 @@ def test_loss_stretch_and_empty_values(seq: Seq, tmp_path):
     assert ev.hand_median_m == pytest.approx(0.0, abs=1e-9)
 
 
+def test_recovery_counted_from_the_hand_back_in_view(seq: Seq):
+    setup = load_setup(seq.dir / "setup.toml")
+    truth = read_table(seq.dir / "truth.csv")
+    aligned = align(truth, truth, setup)
+    hand = aligned.truth_hand_world.copy()
+    camera = setup.camera
+    behind = camera.position + (camera.position - setup.arm.shoulder)  # behind the camera
+    beside = camera.position + 1.0 * camera.optical_axis_world + [0.0, 0.0, 5.0]  # far off the image
+    assert not hand_in_view(np.array([behind, beside]), setup).any()
+    assert hand_in_view(hand, setup).all()  # the test sequence's hand is always in view
+    hand[110:125] = behind  # out of view in the middle of the first episode...
+    hand[125:140] = beside
+    hand[300:310] = behind  # ... and up to the end of the second
+    track = aligned.truth_hand_world.copy()
+    track[100:160] += [0.0, 0.15, 0.0]  # episode 1: frames 100-159, back in view at 140
+    track[300:310] += [0.0, 0.15, 0.0]  # episode 2: 300-309, out of view throughout
+    track[400:405] += [0.0, 0.15, 0.0]  # episode 3: 400-404, in view throughout
+    moved = dataclasses.replace(aligned, truth_hand_world=hand, track_hand_world=track)
+    ev = score(moved, setup)
+    assert ev.loss_episodes == 3 and not ev.lost_at_end
+    assert ev.longest_recovery_s == pytest.approx(60 / FPS, abs=1e-5)
+    assert ev.longest_recovery_in_view_s == pytest.approx(20 / FPS, abs=1e-5)
+    # without the first episode, the longest is the third's 5 frames: the second, tracked on
+    # its first frame back in view, recovered in 0 s
+    track[100:160] = hand[100:160]
+    ev = score(dataclasses.replace(moved, track_hand_world=track), setup)
+    assert ev.loss_episodes == 2
+    assert ev.longest_recovery_in_view_s == pytest.approx(5 / FPS, abs=1e-5)
+    hand[300:310] = aligned.truth_hand_world[300:310]
+    track[400:405] = hand[400:405]
+    ev = score(dataclasses.replace(moved, truth_hand_world=hand, track_hand_world=track), setup)
+    assert ev.loss_episodes == 1 and ev.longest_recovery_in_view_s == pytest.approx(10 / FPS, abs=1e-5)
+
+
 def test_lost_at_end_has_no_recovery(seq: Seq, tmp_path):
     hand = seq.hand.copy()
     hand[-20:] += [0.0, 0.0, 0.12]
     ev = _evaluate(seq, seq.write_track(tmp_path / "t.csv", hand))
     assert ev.loss_episodes == 1 and ev.lost_at_end
-    assert ev.longest_recovery_s is None
+    assert ev.longest_recovery_s is None and ev.longest_recovery_in_view_s is None
     assert ev.time_to_first_loss_s == pytest.approx((len(seq.frame) - 20 - START) / FPS, abs=1e-5)
     # A threshold above the offset sees no loss.
     ev2 = _evaluate(seq, tmp_path / "t.csv", EvalOptions(loss_threshold_m=0.13))

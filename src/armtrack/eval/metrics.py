@@ -27,7 +27,12 @@ of the truth's ``time_s``. With ``e_hand = track_hand - truth_hand`` (world fram
     ``loss_episodes`` counts them. The recovery time of an episode is the time from its first
     frame to the next tracked frame; ``longest_recovery_s`` is the longest over the episodes
     that recovered (None if none did), and ``lost_at_end`` says whether the last frame scored
-    is not tracked.
+    is not tracked. ``longest_recovery_in_view_s`` counts each recovery from the frame the
+    truth hand tip came back into the image instead (it projects inside the setup's image, in
+    front of the camera), where it left the image during the episode: a tracker cannot find a
+    hand it cannot see, and an arm that leaves the view for a second would otherwise count
+    that second against its recovery. An episode that ends on the first frame back in view
+    recovered in 0 s.
 Repeatability (truth with a ``mark`` column)
     A *hold* is a run of consecutive scored frames with the same ``mark >= 0``. Its first
     ``round(hold_settle_s * fps)`` frames (0.3 s) are dropped as settling, and the track hand
@@ -224,6 +229,7 @@ class Evaluation:
     time_to_first_loss_s: float | None
     loss_episodes: int
     longest_recovery_s: float | None
+    longest_recovery_in_view_s: float | None
     lost_at_end: bool
     marks: tuple[MarkRepeatability, ...]
     repeatability_std_m: float
@@ -400,6 +406,15 @@ def _stats(values: FloatArray) -> tuple[float, float, float]:
     return float(np.sqrt(np.mean(v**2))), float(np.median(v)), float(np.max(v))
 
 
+def hand_in_view(hand_world: FloatArray, setup: Setup) -> NDArray[np.bool_]:
+    """(N,) whether each hand tip (N, 3) projects inside ``setup``'s image, in front of the camera."""
+    camera = setup.camera
+    uv, in_front = camera.project(hand_world)
+    with np.errstate(invalid="ignore"):
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] < camera.width) & (uv[:, 1] >= 0) & (uv[:, 1] < camera.height)
+    return in_front & inside
+
+
 def _runs(mask: NDArray[np.bool_]) -> tuple[IntArray, IntArray]:
     """Start and end (exclusive) indices of the runs of True in ``mask``."""
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
@@ -496,6 +511,14 @@ def score(aligned: Aligned, setup: Setup, *, options: EvalOptions | None = None)
     first_loss = float(t[starts[0]] - t[0]) if len(starts) else None
     recovery = t[ends[recovered]] - t[starts[recovered]]
     longest_recovery = float(np.max(recovery)) if len(recovery) else None
+    in_view = hand_in_view(aligned.truth_hand_world, setup)
+    in_view_recovery = []
+    for s, e in zip(starts[recovered], ends[recovered], strict=True):
+        # counted from the frame after the last one the episode spent with the hand out of view
+        out = np.flatnonzero(~in_view[s:e])
+        back = s + int(out[-1]) + 1 if len(out) else s
+        in_view_recovery.append(float(t[e] - t[back]))
+    longest_in_view = max(in_view_recovery) if in_view_recovery else None
 
     marks, jitter, jitter_axes = repeatability(aligned, options=options)
     mark_stds = np.array([m.std_3d_m for m in marks])
@@ -523,6 +546,7 @@ def score(aligned: Aligned, setup: Setup, *, options: EvalOptions | None = None)
         time_to_first_loss_s=first_loss,
         loss_episodes=len(starts),
         longest_recovery_s=longest_recovery,
+        longest_recovery_in_view_s=longest_in_view,
         lost_at_end=bool(not err.tracked[-1]),
         marks=marks,
         repeatability_std_m=rep,
