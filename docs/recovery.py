@@ -5,9 +5,8 @@ Run by hand (about two minutes on 2 cores): ``.venv/bin/python docs/recovery.py 
 Reaches with seeds 0-2, 8 s each; at 3 s into the motion the arm either jumps to another pose
 (``cut_at``, back to the reach later) or leaves the view for a second (``leave_at``). Prints, per
 sequence, the frames tracked, the loss episodes (runs of frames with the hand 10 cm or more
-off), the longest time from a loss to the next tracked frame (and the same counted from the
-frame the hand tip came back into the image, where it had left it), and whether the track ends
-lost.
+off), the longest time from a loss to the next tracked frame (and the same less the time the
+hand tip spent out of the image), and whether the track ends lost.
 """
 
 from __future__ import annotations
@@ -41,7 +40,7 @@ def main() -> None:
         results = pool.map(run, jobs)
     print(
         "| event | seed | tracked | loss episodes | longest recovery (s) "
-        "| the same, once the hand is back in view (s) | lost at the end |"
+        "| the same, less the time the hand is out of view (s) | lost at the end |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for (kind, seed, _, _), d in results:

@@ -11,7 +11,7 @@ import pytest
 from eval_seq import FPS, HOLD, MARKS_WORLD, ROUNDS, START, Seq
 
 from armtrack.errors import UserError
-from armtrack.eval.metrics import EvalOptions, align, evaluate, hand_in_view, score
+from armtrack.eval.metrics import EvalOptions, align, evaluate, score
 from armtrack.io.setup import load_setup
 from armtrack.io.track_csv import read_table
 
@@ -103,7 +103,7 @@ def test_loss_stretch_and_empty_values(seq: Seq, tmp_path):
     assert ev.hand_median_m == pytest.approx(0.0, abs=1e-9)
 
 
-def test_recovery_counted_from_the_hand_back_in_view(seq: Seq):
+def test_recovery_in_view_leaves_out_the_time_the_hand_is_out_of_view(seq: Seq):
     setup = load_setup(seq.dir / "setup.toml")
     truth = read_table(seq.dir / "truth.csv")
     aligned = align(truth, truth, setup)
@@ -111,20 +111,21 @@ def test_recovery_counted_from_the_hand_back_in_view(seq: Seq):
     camera = setup.camera
     behind = camera.position + (camera.position - setup.arm.shoulder)  # behind the camera
     beside = camera.position + 1.0 * camera.optical_axis_world + [0.0, 0.0, 5.0]  # far off the image
-    assert not hand_in_view(np.array([behind, beside]), setup).any()
-    assert hand_in_view(hand, setup).all()  # the test sequence's hand is always in view
-    hand[110:125] = behind  # out of view in the middle of the first episode...
-    hand[125:140] = beside
-    hand[300:310] = behind  # ... and up to the end of the second
+    assert not camera.in_image(np.array([behind, beside])).any()
+    assert camera.in_image(hand).all()  # the test sequence's hand is always in view
+    hand[110:125] = behind  # out of view twice in the first episode...
+    hand[125:130] = beside
+    hand[140:150] = beside
+    hand[300:310] = behind  # ... and throughout the second
     track = aligned.truth_hand_world.copy()
-    track[100:160] += [0.0, 0.15, 0.0]  # episode 1: frames 100-159, back in view at 140
+    track[100:160] += [0.0, 0.15, 0.0]  # episode 1: frames 100-159, 30 of them out of view
     track[300:310] += [0.0, 0.15, 0.0]  # episode 2: 300-309, out of view throughout
     track[400:405] += [0.0, 0.15, 0.0]  # episode 3: 400-404, in view throughout
     moved = dataclasses.replace(aligned, truth_hand_world=hand, track_hand_world=track)
     ev = score(moved, setup)
     assert ev.loss_episodes == 3 and not ev.lost_at_end
     assert ev.longest_recovery_s == pytest.approx(60 / FPS, abs=1e-5)
-    assert ev.longest_recovery_in_view_s == pytest.approx(20 / FPS, abs=1e-5)
+    assert ev.longest_recovery_in_view_s == pytest.approx(30 / FPS, abs=1e-5)
     # without the first episode, the longest is the third's 5 frames: the second, tracked on
     # its first frame back in view, recovered in 0 s
     track[100:160] = hand[100:160]

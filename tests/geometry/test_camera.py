@@ -162,6 +162,31 @@ def test_rays_point_at_projected_points() -> None:
     assert _angle_between(rays, pts_world - cam.position).max() < 1e-9
 
 
+def test_in_image_across_the_image_and_just_outside() -> None:
+    cam = paper_camera(distortion=FORMATS_DISTORTION)
+    rng = np.random.default_rng(6)
+    inside_px = np.vstack([_grid_px(cam, 21), [[-0.45, -0.45], [cam.width - 0.55, cam.height - 0.55]]])
+    outside_px = np.array(
+        [[-0.55, 100.0], [cam.width - 0.45, 100.0], [300.0, -0.55], [300.0, cam.height - 0.45]]
+    )
+    px = np.vstack([inside_px, outside_px])
+    pts = cam.position + cam.rays_world(px) * rng.uniform(0.5, 3.0, size=(len(px), 1))
+    behind = 2.0 * cam.position - pts[:5]
+    seen = cam.in_image(np.vstack([pts, behind]))
+    assert seen.tolist() == [True] * len(inside_px) + [False] * (len(outside_px) + 5)
+
+
+def test_in_image_refuses_a_point_the_lens_model_folds_back_into_the_image() -> None:
+    # a strong barrel lens: the distorted radius r (1 - 0.3 r^2) peaks at r = 1.05 and falls back
+    # to 0 at r = 1.83, so a point 61 degrees off the axis images at the principal point
+    cam = Camera(640, 480, 500.0, 500.0, 319.5, 239.5, distortion=np.array([-0.3, 0.0, 0.0, 0.0, 0.0]))
+    far_off = np.array([[1.826, 0.0, 1.0]])
+    near = np.array([[0.2, 0.1, 1.0], [-0.5, 0.35, 2.0]])
+    uv, in_front = cam.project(np.vstack([far_off, near]))
+    assert in_front.all() and abs(uv[0, 0] - 319.5) < 2.0 and abs(uv[0, 1] - 239.5) < 1e-9
+    assert cam.in_image(np.vstack([far_off, near])).tolist() == [False, True, True]
+
+
 def test_undistort_normalised_without_distortion_is_exact() -> None:
     cam = Camera(640, 480, 500.0, 510.0, 320.0, 240.0)
     uv_px = np.array([[320.0, 240.0], [820.0, 750.0]])

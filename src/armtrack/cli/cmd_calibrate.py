@@ -384,8 +384,8 @@ def _print_pose(camera: Camera, shoulder_world: np.ndarray) -> None:
         f"(distance {np.linalg.norm(rel):.3f} m)"
     )
     print(f"  looking {tilt:.1f} deg down, pan {pan:+.1f} deg")
-    uv, in_front = camera.project(shoulder_world[None, :])
-    if in_front[0] and 0 <= uv[0, 0] < camera.width and 0 <= uv[0, 1] < camera.height:
+    uv, _ = camera.project(shoulder_world[None, :])
+    if camera.in_image(shoulder_world[None, :])[0]:
         print(f"  the shoulder appears at pixel ({uv[0, 0]:.0f}, {uv[0, 1]:.0f})")
     else:
         print("warning: the shoulder is outside the camera's view")

@@ -27,12 +27,12 @@ of the truth's ``time_s``. With ``e_hand = track_hand - truth_hand`` (world fram
     ``loss_episodes`` counts them. The recovery time of an episode is the time from its first
     frame to the next tracked frame; ``longest_recovery_s`` is the longest over the episodes
     that recovered (None if none did), and ``lost_at_end`` says whether the last frame scored
-    is not tracked. ``longest_recovery_in_view_s`` counts each recovery from the frame the
-    truth hand tip came back into the image instead (it projects inside the setup's image, in
-    front of the camera), where it left the image during the episode: a tracker cannot find a
+    is not tracked. ``longest_recovery_in_view_s`` leaves out of each recovery the time the
+    truth hand tip spent out of the image (:meth:`Camera.in_image`): a tracker cannot find a
     hand it cannot see, and an arm that leaves the view for a second would otherwise count
-    that second against its recovery. An episode that ends on the first frame back in view
-    recovered in 0 s.
+    that second against its recovery. Each of the episode's frames counts the time to the next
+    frame where the hand is in view in it, so an episode that ends on the first frame back in
+    view recovered in 0 s, and one in view throughout counts as ``longest_recovery_s`` does.
 Repeatability (truth with a ``mark`` column)
     A *hold* is a run of consecutive scored frames with the same ``mark >= 0``. Its first
     ``round(hold_settle_s * fps)`` frames (0.3 s) are dropped as settling, and the track hand
@@ -406,15 +406,6 @@ def _stats(values: FloatArray) -> tuple[float, float, float]:
     return float(np.sqrt(np.mean(v**2))), float(np.median(v)), float(np.max(v))
 
 
-def hand_in_view(hand_world: FloatArray, setup: Setup) -> NDArray[np.bool_]:
-    """(N,) whether each hand tip (N, 3) projects inside ``setup``'s image, in front of the camera."""
-    camera = setup.camera
-    uv, in_front = camera.project(hand_world)
-    with np.errstate(invalid="ignore"):
-        inside = (uv[:, 0] >= 0) & (uv[:, 0] < camera.width) & (uv[:, 1] >= 0) & (uv[:, 1] < camera.height)
-    return in_front & inside
-
-
 def _runs(mask: NDArray[np.bool_]) -> tuple[IntArray, IntArray]:
     """Start and end (exclusive) indices of the runs of True in ``mask``."""
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
@@ -511,13 +502,12 @@ def score(aligned: Aligned, setup: Setup, *, options: EvalOptions | None = None)
     first_loss = float(t[starts[0]] - t[0]) if len(starts) else None
     recovery = t[ends[recovered]] - t[starts[recovered]]
     longest_recovery = float(np.max(recovery)) if len(recovery) else None
-    in_view = hand_in_view(aligned.truth_hand_world, setup)
-    in_view_recovery = []
-    for s, e in zip(starts[recovered], ends[recovered], strict=True):
-        # counted from the frame after the last one the episode spent with the hand out of view
-        out = np.flatnonzero(~in_view[s:e])
-        back = s + int(out[-1]) + 1 if len(out) else s
-        in_view_recovery.append(float(t[e] - t[back]))
+    # each frame's time until the next, counted only where the hand tip is in view
+    in_view = setup.camera.in_image(aligned.truth_hand_world)
+    seen_s = np.concatenate([np.diff(t), [0.0]]) * in_view
+    in_view_recovery = [
+        float(np.sum(seen_s[s:e])) for s, e in zip(starts[recovered], ends[recovered], strict=True)
+    ]
     longest_in_view = max(in_view_recovery) if in_view_recovery else None
 
     marks, jitter, jitter_axes = repeatability(aligned, options=options)

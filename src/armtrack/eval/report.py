@@ -57,7 +57,7 @@ def format_table(ev: Evaluation, *, track_path: str | Path | None = None) -> str
         ),
         ("loss episodes", f"{ev.loss_episodes}" + (" (lost at the end)" if ev.lost_at_end else ""), ""),
         ("longest recovery", _s(ev.longest_recovery_s), ""),
-        ("  counted from the hand back in view", _s(ev.longest_recovery_in_view_s), ""),
+        ("  less the time the hand is out of view", _s(ev.longest_recovery_in_view_s), ""),
         (
             "repeatability std (mean over marks)",
             _cm(ev.repeatability_std_m),

@@ -143,6 +143,28 @@ class Camera:
         uv, _, in_front = self.project_with_jacobian(pts_world, jacobian=False)
         return uv, in_front
 
+    def in_image(self, pts_world: FloatArray) -> NDArray[np.bool_]:
+        """(N,) whether each world point (N, 3) is seen: in front of the camera and imaged inside
+        the image (pixel centres 0 .. width - 1, 0 .. height - 1, half a pixel either side).
+
+        A lens model's polynomial folds back far outside its calibrated field (a barrel lens'
+        distorted radius rises, then falls), so a point well outside the view can land inside
+        the image; a point counts only where undistorting its pixel gives its own ray back.
+        """
+        pts_world = np.asarray(pts_world, dtype=float).reshape(-1, 3)
+        uv, in_front = self.project(pts_world)
+        with np.errstate(invalid="ignore"):
+            inside = in_front & (uv[:, 0] >= -0.5) & (uv[:, 0] < self.width - 0.5)
+            inside &= (uv[:, 1] >= -0.5) & (uv[:, 1] < self.height - 0.5)
+        if self.has_distortion and inside.any():
+            cam = self.world_to_camera(pts_world[inside])
+            ideal = cam[:, :2] / cam[:, 2:3]
+            back = self.undistort_normalised(uv[inside])
+            # within a hundredth of a pixel: the iteration converges far tighter than that
+            err_px = np.hypot(self.fx * (back[:, 0] - ideal[:, 0]), self.fy * (back[:, 1] - ideal[:, 1]))
+            inside[np.flatnonzero(inside)[~(err_px < 0.01)]] = False
+        return inside
+
     def project_with_jacobian(
         self, pts_world: FloatArray, *, jacobian: bool = True
     ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
