@@ -13,6 +13,11 @@ from armtrack.cli.cmd_demo import speed_factor
 from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
 from armtrack.errors import UserError
 
+#: Options of the timing alone and of the sweep alone (by argparse ``dest``); a value other than
+#: the default given to the other mode is refused (the default given explicitly passes unseen).
+_TIMING = ("frames", "warmup", "speed", "seed", "repeat", "in_process")
+_SWEEP = ("speeds", "plot", "mocap_dir", "reaches", "workers", "quick")
+
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
@@ -80,11 +85,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     # the defaults as parsed (a string default goes through its option's type, as "1/3" does)
     defaults = vars(p.parse_args([]))
     p.set_defaults(mode_defaults={dest: defaults[dest] for dest in _TIMING + _SWEEP})
-
-
-#: Options of the timing alone and of the sweep alone (by argparse ``dest``).
-_TIMING = ("frames", "warmup", "speed", "seed", "repeat", "in_process")
-_SWEEP = ("speeds", "plot", "mocap_dir", "reaches", "workers", "quick")
 
 
 def _refuse_other_mode(args: argparse.Namespace) -> None:
