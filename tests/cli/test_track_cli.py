@@ -342,9 +342,19 @@ def test_ctrl_c_keeps_the_rows_written_so_far(
     assert frames[-1] == at
     if not realtime:
         assert frames == list(range(scene.start, at + 1))
-    assert all(len(r) == len(header) and r[2] == "tracking" for r in rows)
+    assert all(len(r) == len(header) for r in rows)
     objs = [_strict_json(line) for line in jsonl.read_text(encoding="utf-8").splitlines()]
-    assert [o["frame"] for o in objs] == frames
+    tracked = [o["frame"] for o in objs]
+    assert tracked[-1] == at
+    if realtime:
+        # a loaded machine's capture drops frames the tracker could not take in time: they get
+        # CSV rows with nothing known (FORMATS.md wants a row per frame) and no JSON line
+        assert set(tracked) <= set(frames)
+        dropped = [r for r in rows if int(r[0]) not in set(tracked)]
+        assert all(r[2] == "lost" and r[3:12] == [""] * 9 for r in dropped)
+    else:
+        assert tracked == frames
+        assert all(r[2] == "tracking" for r in rows)
 
 
 def test_background_from_a_separate_clip(

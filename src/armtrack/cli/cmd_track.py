@@ -51,7 +51,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--realtime",
         action="store_true",
         help="read a video file or image folder as a webcam is read: paced at its frame rate in a capture "
-        "thread, frames the tracker misses dropped (their rows are missing from the track)",
+        "thread, frames the tracker misses dropped (the CSV gives each a row with nothing known, "
+        "status lost; --jsonl has no line for them)",
     )
     add_tracker_arguments(p)
     from armtrack.live.cli_options import add_live_arguments
