@@ -30,9 +30,9 @@ of the truth's ``time_s``. With ``e_hand = track_hand - truth_hand`` (world fram
     is not tracked. ``longest_recovery_in_view_s`` leaves out of each recovery the time the
     truth hand tip spent out of the image (:meth:`Camera.in_image`): a tracker cannot find a
     hand it cannot see, and an arm that leaves the view for a second would otherwise count
-    that second against its recovery. Each of the episode's frames counts the time to the next
-    frame where the hand is in view in it, so an episode that ends on the first frame back in
-    view recovered in 0 s, and one in view throughout counts as ``longest_recovery_s`` does.
+    that second against its recovery. Each frame of an episode with the hand in view counts its
+    time to the next frame, the others nothing, so an episode that ends on the first frame back
+    in view recovered in 0 s, and one in view throughout counts as ``longest_recovery_s`` does.
 Repeatability (truth with a ``mark`` column)
     A *hold* is a run of consecutive scored frames with the same ``mark >= 0``. Its first
     ``round(hold_settle_s * fps)`` frames (0.3 s) are dropped as settling, and the track hand
