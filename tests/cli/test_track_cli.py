@@ -349,8 +349,9 @@ def test_ctrl_c_keeps_the_rows_written_so_far(
     if realtime:
         # a loaded machine's capture drops frames the tracker could not take in time: they get
         # CSV rows with nothing known (FORMATS.md wants a row per frame) and no JSON line
-        assert set(tracked) <= set(frames)
-        dropped = [r for r in rows if int(r[0]) not in set(tracked)]
+        seen = set(tracked)
+        assert seen <= set(frames)
+        dropped = [r for r in rows if int(r[0]) not in seen]
         assert all(r[2] == "lost" and r[3:12] == [""] * 9 for r in dropped)
     else:
         assert tracked == frames
