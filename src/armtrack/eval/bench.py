@@ -34,6 +34,8 @@ from numpy.typing import NDArray
 
 from armtrack.errors import UserError
 from armtrack.eval.metrics import EvalOptions, Evaluation, evaluate
+from armtrack.eval.setup_error import SetupError, misstate
+from armtrack.geometry.setup import Setup
 from armtrack.io.track_csv import JOINT_COLUMNS, TrackWriter, read_table, write_truth
 from armtrack.synth.sequence import Sequence, SynthOptions, make_sequence
 from armtrack.tracking.result import FrameResult
@@ -83,13 +85,14 @@ def track_sequence(
     *,
     images: Iterable[NDArray[np.uint8]] | None = None,
     on_frame: Callable[[FrameResult], None] | None = None,
+    setup: Setup | None = None,
 ) -> TrackRun:
     """Track every frame of ``seq``, rendering each once (or taking it from ``images``).
 
     Parameters
     ----------
     seq : Sequence
-        The synthetic sequence (its setup is the tracker's).
+        The synthetic sequence.
     tracker_options : TrackerOptions, optional
         Default: ``TrackerOptions()``.
     images : iterable of (H, W, 3) uint8 BGR arrays, optional
@@ -97,8 +100,11 @@ def track_sequence(
         on; where they end before the sequence does, so does the track. Default: render them.
     on_frame : callable, optional
         Called with each result (for a progress bar).
+    setup : Setup, optional
+        What the tracker is told of the scene (default: the sequence's own, the truth; see
+        :func:`armtrack.eval.setup_error.misstate` for one a user would measure).
     """
-    tracker = Tracker(seq.setup, tracker_options or TrackerOptions())
+    tracker = Tracker(setup or seq.setup, tracker_options or TrackerOptions())
     fps = seq.opts.fps
     results: list[FrameResult] = []
     frame_s = np.zeros(len(seq))
@@ -120,11 +126,14 @@ def track_sequence(
     return TrackRun(results, frame_s, render_s)
 
 
-def score_synthetic(options: SynthOptions, tracker_options: TrackerOptions | None = None) -> Evaluation:
+def score_synthetic(
+    options: SynthOptions, tracker_options: TrackerOptions | None = None, *, error: SetupError | None = None
+) -> Evaluation:
     """Render the sequence ``options`` describe, track it and score it (:func:`track_sequence`,
-    :func:`score_track`)."""
+    :func:`score_track`); with ``error``, the tracker is told the setup that far off the truth."""
     seq = make_sequence(options)
-    return score_track(seq, track_sequence(seq, tracker_options).results)
+    setup = misstate(seq.setup, error) if error is not None else None
+    return score_track(seq, track_sequence(seq, tracker_options, setup=setup).results)
 
 
 def write_track(path: str | Path, results: Iterable[FrameResult], *, first_frame: int = 0) -> Path:

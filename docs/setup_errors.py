@@ -1,0 +1,114 @@
+"""How much a setup measured a little wrong costs, paired over the development set.
+
+Run by hand (on 2 cores about 15 minutes at 1/3 speed): ``.venv/bin/python docs/setup_errors.py
+[--speed 1] [--error label:name=value[,name=value...]] [--option name=value]``.
+
+Each of the 40 sequences of ``docs/devset.py`` is rendered once and tracked by the same tracker
+told the true setup and told each setup error (``armtrack.eval.setup_error.SetupError`` fields,
+Python literals, e.g. ``--error low:shoulder_m=(0,0,-0.03)``; by default the list below): the
+scene, the motion and the truth are the same, only what the tracker is told differs, as when a
+user measures the arm with a tape and places the shoulder by eye. Prints, per error, the tracked
+share (hand tip within 10 cm of the truth), its difference from the true setup's with the
+standard error over the sequences, the sequences with no loss and the median hand-tip RMS error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import math
+import multiprocessing as mp
+import statistics
+from typing import Any
+
+from devset import sequences, tracker_options
+
+from armtrack.eval.bench import limit_threads, score_track, track_sequence
+from armtrack.eval.setup_error import SetupError, misstate
+from armtrack.synth.sequence import SynthOptions, make_sequence
+
+Errors = list[tuple[str, dict[str, Any]]]
+
+#: (label, SetupError keyword arguments): errors of the size a careful user makes
+ERRORS: Errors = [
+    ("upper arm and forearm each 2 cm long", {"lengths_m": (0.02, 0.02, 0.0)}),
+    ("upper arm and forearm each 2 cm short", {"lengths_m": (-0.02, -0.02, 0.0)}),
+    ("shoulder 3 cm low", {"shoulder_m": (0.0, 0.0, -0.03)}),
+    ("shoulder 3 cm toward the camera", {"shoulder_m": (0.03, 0.0, 0.0)}),
+    ("camera turned 1 degree", {"yaw_deg": 1.0}),
+]
+
+
+def parse_error(text: str) -> tuple[str, dict[str, Any]]:
+    label, _, rest = text.partition(":")
+    if not label or not rest:
+        raise SystemExit(f"--error wants label:name=value[,name=value...], got {text!r}")
+    fields: dict[str, Any] = {}
+    # split on the commas between fields, not those inside a tuple's parentheses
+    depth, start = 0, 0
+    for i, ch in enumerate(rest + ","):
+        depth += ch == "("
+        depth -= ch == ")"
+        if ch == "," and depth == 0:
+            key, _, value = rest[start:i].partition("=")
+            try:
+                fields[key.strip()] = ast.literal_eval(value)
+            except (ValueError, SyntaxError) as exc:
+                raise SystemExit(f"bad --error field {rest[start:i]!r}: {exc}") from None
+            start = i + 1
+    try:
+        SetupError(**fields)
+    except (TypeError, ValueError) as exc:
+        raise SystemExit(f"bad --error {text!r}: {exc}") from None
+    return label, fields
+
+
+def run(job: tuple[str, dict[str, Any], float, Errors, list[str]]) -> dict[str, Any]:
+    name, kwargs, speed, errors, assignments = job
+    seq = make_sequence(SynthOptions(speed=speed, **kwargs))
+    frames = [seq.render(i) for i in range(len(seq))]
+    options = tracker_options(assignments)
+    out: dict[str, Any] = {"sequence": name}
+    for label, fields in [("true setup", {}), *errors]:
+        setup = misstate(seq.setup, SetupError(**fields)) if fields else None
+        results = track_sequence(seq, options, images=frames, setup=setup).results
+        out[label] = score_track(seq, results).to_dict()
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--speed", type=float, default=1 / 3, help="motion speed factor (1 = natural)")
+    ap.add_argument("--error", action="append", default=[], help="label:name=value[,name=value...]")
+    ap.add_argument("--option", action="append", default=[], help="a TrackerOptions field, name=value")
+    ap.add_argument("--json", default=None, help="write every score to this file")
+    args = ap.parse_args()
+    tracker_options(args.option)  # a bad option fails here, not in every worker
+    errors = [parse_error(e) for e in args.error] or ERRORS
+    jobs = [(n, k, args.speed, errors, args.option) for n, k in sequences()]
+    with mp.Pool(2, initializer=limit_threads) as pool:
+        rows = pool.map(run, jobs)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(rows, fh, indent=1)
+    base = [float(r["true setup"]["tracked_share"]) for r in rows]
+    print(f"40 sequences of docs/devset.py at speed {args.speed:.2f}\n")
+    print("| setup told the tracker | tracked | difference (points) | no loss | hand RMS, median (cm) |")
+    print("| --- | --- | --- | --- | --- |")
+    for label in ["true setup", *(e[0] for e in errors)]:
+        figs = [r[label] for r in rows]
+        shares = [float(d["tracked_share"]) for d in figs]
+        diffs = [100 * (s - b) for s, b in zip(shares, base, strict=True)]
+        se = statistics.stdev(diffs) / math.sqrt(len(diffs)) if len(diffs) > 1 else float("nan")
+        diff = "-" if label == "true setup" else f"{statistics.mean(diffs):+.1f} ± {se:.1f}"
+        no_loss = sum(d["time_to_first_loss_s"] is None for d in figs)
+        rms = statistics.median(float(d["hand_rms_m"]) for d in figs)
+        print(
+            f"| {label} | {statistics.mean(shares):.1%} | {diff} | {no_loss} of {len(figs)} "
+            f"| {100 * rms:.1f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
