@@ -1,7 +1,8 @@
 """How much a setup measured a little wrong costs, paired over the development set.
 
-Run by hand (on 2 cores about 15 minutes at 1/3 speed): ``.venv/bin/python docs/setup_errors.py
-[--speed 1] [--error label:name=value[,name=value...]] [--option name=value]``.
+Run by hand (on 2 cores about 30 minutes at either speed, on a slow day):
+``.venv/bin/python docs/setup_errors.py [--speed 1] [--error label:name=value[,name=value...]]
+[--option name=value]``.
 
 Each of the 40 sequences of ``docs/devset.py`` is rendered once and tracked by the same tracker
 told the true setup and told each setup error (``armtrack.eval.setup_error.SetupError`` fields,
@@ -48,8 +49,8 @@ def parse_error(text: str) -> tuple[str, dict[str, Any]]:
     # split on the commas between fields, not those inside a tuple's parentheses
     depth, start = 0, 0
     for i, ch in enumerate(rest + ","):
-        depth += ch == "("
-        depth -= ch == ")"
+        depth += ch in "(["
+        depth -= ch in ")]"
         if ch == "," and depth == 0:
             key, _, value = rest[start:i].partition("=")
             try:
@@ -86,6 +87,9 @@ def main() -> None:
     args = ap.parse_args()
     tracker_options(args.option)  # a bad option fails here, not in every worker
     errors = [parse_error(e) for e in args.error] or ERRORS
+    labels = [label for label, _ in errors]
+    if len(set(labels)) != len(labels) or "true setup" in labels:
+        raise SystemExit(f"--error labels must differ from each other and from 'true setup', got {labels}")
     jobs = [(n, k, args.speed, errors, args.option) for n, k in sequences()]
     with mp.Pool(2, initializer=limit_threads) as pool:
         rows = pool.map(run, jobs)
@@ -93,7 +97,7 @@ def main() -> None:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(rows, fh, indent=1)
     base = [float(r["true setup"]["tracked_share"]) for r in rows]
-    print(f"40 sequences of docs/devset.py at speed {args.speed:.2f}\n")
+    print(f"{len(rows)} sequences of docs/devset.py at speed {args.speed:.2f}\n")
     print("| setup told the tracker | tracked | difference (points) | no loss | hand RMS, median (cm) |")
     print("| --- | --- | --- | --- | --- |")
     for label in ["true setup", *(e[0] for e in errors)]:

@@ -29,7 +29,10 @@ def test_no_error_states_the_true_setup() -> None:
     assert (cam.fx, cam.fy, cam.cx, cam.cy) == (ref.fx, ref.fy, ref.cx, ref.cy)
     np.testing.assert_array_equal(cam.world2cam, ref.world2cam)
     np.testing.assert_array_equal(cam.position, ref.position)
+    np.testing.assert_array_equal(cam.distortion, ref.distortion)
+    assert (cam.width, cam.height, cam.fps) == (ref.width, ref.height, ref.fps)
     assert stated.start is true.start
+    assert stated.path == true.path
 
 
 def test_each_error_moves_what_it_names_by_its_amount() -> None:
@@ -67,7 +70,7 @@ def test_a_turned_camera_images_the_scene_to_one_side_by_the_angle() -> None:
     uv_true, _ = true.camera.project(on_axis[None, :])
     uv_stated, _ = stated.camera.project(on_axis[None, :])
     shift = uv_stated[0] - uv_true[0]
-    assert abs(shift[0]) == pytest.approx(true.camera.fx * math.tan(math.radians(2.0)), rel=1e-6)
+    assert shift[0] == pytest.approx(-true.camera.fx * math.tan(math.radians(2.0)), rel=1e-6)
     assert shift[1] == pytest.approx(0.0, abs=1e-9)
 
 
@@ -76,6 +79,8 @@ def test_a_length_that_would_vanish_is_refused() -> None:
         misstate(_setup(), SetupError(lengths_m=(0.0, -0.3, 0.0)))
     with pytest.raises(ValueError, match="scales"):
         SetupError(focal_scale=0.0)
+    with pytest.raises(ValueError, match="3 values"):
+        SetupError(shoulder_m=(0.0, 0.03))  # type: ignore[arg-type]
 
 
 def test_the_tracker_is_told_the_stated_setup() -> None:
@@ -88,7 +93,9 @@ def test_the_tracker_is_told_the_stated_setup() -> None:
     for r in results:
         assert r.elbow_world is not None
         # the model's elbow lies the stated upper arm's length from the stated shoulder
+        length = stated.arm.upper_arm_length
+        assert length == pytest.approx(seq.setup.arm.upper_arm_length + 0.02)
         reach = float(np.linalg.norm(r.elbow_world - stated.arm.shoulder_world))
-        assert reach == pytest.approx(0.32, abs=1e-9)
+        assert reach == pytest.approx(length, abs=1e-9)
         from_true = float(np.linalg.norm(r.elbow_world - seq.setup.arm.shoulder_world))
-        assert from_true != pytest.approx(0.32, abs=1e-3)
+        assert from_true != pytest.approx(length, abs=1e-3)

@@ -104,7 +104,7 @@ def track_sequence(
         What the tracker is told of the scene (default: the sequence's own, the truth; see
         :func:`armtrack.eval.setup_error.misstate` for one a user would measure).
     """
-    tracker = Tracker(setup or seq.setup, tracker_options or TrackerOptions())
+    tracker = Tracker(setup if setup is not None else seq.setup, tracker_options or TrackerOptions())
     fps = seq.opts.fps
     results: list[FrameResult] = []
     frame_s = np.zeros(len(seq))

@@ -32,8 +32,9 @@ class SetupError:
     focal_scale : float
         Both focal lengths (``fx``, ``fy``) multiplied by this.
     yaw_deg : float
-        The camera's orientation turned by this about its own vertical (image ``y``) axis, so
-        that the whole scene images this many degrees to one side of where it is said to be.
+        The camera's orientation turned by this about its own ``y`` axis (the image's downward
+        axis), so that the scene images this many degrees aside of where it is said to be: a
+        positive angle moves a point on the optical axis ``fx tan(yaw)`` pixels to the left.
     """
 
     shoulder_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -43,12 +44,31 @@ class SetupError:
     yaw_deg: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (self.diameter_scale > 0 and self.focal_scale > 0):
-            raise ValueError("SetupError: the scales must be positive")
+        for name in ("shoulder_m", "lengths_m"):
+            if len(getattr(self, name)) != 3:
+                raise ValueError(f"SetupError: {name} must have 3 values, got {getattr(self, name)!r}")
+        for name in ("diameter_scale", "focal_scale"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"SetupError: the scales must be positive, got {name}={getattr(self, name)}")
 
 
 def misstate(setup: Setup, error: SetupError) -> Setup:
-    """``setup`` off by ``error``; the start pose (frame, elbow and hand positions) is kept."""
+    """The setup a user would state: ``setup`` off by ``error``.
+
+    Parameters
+    ----------
+    setup : Setup
+        The true setup (a synthetic sequence's).
+    error : SetupError
+        How far off the stated one is.
+
+    Returns
+    -------
+    Setup
+        The stated setup; its start pose (frame, elbow and hand positions) is the true one's, as
+        a user states it in the same, misplaced, world frame. Raises ValueError where a length
+        would not be positive.
+    """
     arm = setup.arm
     lengths = (
         arm.upper_arm_length + error.lengths_m[0],
