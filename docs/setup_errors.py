@@ -45,19 +45,15 @@ def parse_error(text: str) -> tuple[str, dict[str, Any]]:
     label, _, rest = text.partition(":")
     if not label or not rest:
         raise SystemExit(f"--error wants label:name=value[,name=value...], got {text!r}")
-    fields: dict[str, Any] = {}
-    # split on the commas between fields, not those inside a tuple's parentheses
-    depth, start = 0, 0
-    for i, ch in enumerate(rest + ","):
-        depth += ch in "(["
-        depth -= ch in ")]"
-        if ch == "," and depth == 0:
-            key, _, value = rest[start:i].partition("=")
-            try:
-                fields[key.strip()] = ast.literal_eval(value)
-            except (ValueError, SyntaxError) as exc:
-                raise SystemExit(f"bad --error field {rest[start:i]!r}: {exc}") from None
-            start = i + 1
+    # the fields read as the keyword arguments of a call, so that Python's parser, not a comma
+    # count, tells the commas between fields from those inside a tuple
+    try:
+        call = ast.parse(f"f({rest})", mode="eval").body
+        if not isinstance(call, ast.Call) or call.args or any(kw.arg is None for kw in call.keywords):
+            raise ValueError("not name=value items")
+        fields: dict[str, Any] = {str(kw.arg): ast.literal_eval(kw.value) for kw in call.keywords}
+    except (ValueError, SyntaxError) as exc:
+        raise SystemExit(f"bad --error fields {rest!r}: {exc}") from None
     try:
         SetupError(**fields)
     except (TypeError, ValueError) as exc:
