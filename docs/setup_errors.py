@@ -11,6 +11,11 @@ scene, the motion and the truth are the same, only what the tracker is told diff
 user measures the arm with a tape and places the shoulder by eye. Prints, per error, the tracked
 share (hand tip within 10 cm of the truth), its difference from the true setup's with the
 standard error over the sequences, the sequences with no loss and the median hand-tip RMS error.
+
+With ``--calibrate``, each setup (the true one too) is first calibrated by ``armtrack calibrate
+arm`` on a clip of its routine (:data:`CALIBRATION_CLIP`, the same scene), the found shoulder's
+error printed, and the sequences are tracked with the calibrated setups as well (rows "...,
+calibrated"); a few minutes more for the calibrations, and twice the tracking.
 """
 
 from __future__ import annotations
@@ -23,8 +28,10 @@ import multiprocessing as mp
 import statistics
 from typing import Any
 
+import numpy as np
 from devset import sequences, tracker_options
 
+from armtrack.calib.arm import ArmCalibration, calibrate_arm
 from armtrack.eval.bench import limit_threads, score_track, track_sequence
 from armtrack.eval.setup_error import SetupError, misstate
 from armtrack.synth.sequence import SynthOptions, make_sequence
@@ -61,16 +68,46 @@ def parse_error(text: str) -> tuple[str, dict[str, Any]]:
     return label, fields
 
 
-def run(job: tuple[str, dict[str, Any], float, Errors, list[str]]) -> dict[str, Any]:
-    name, kwargs, speed, errors, assignments = job
+#: The calibration clip (``armtrack calibrate arm``'s routine) for ``--calibrate``.
+CALIBRATION_CLIP: dict[str, Any] = {"motion": "calibrate", "speed": 1 / 3, "seconds": 28.0, "seed": 0}
+
+
+def calibrate(job: tuple[str, dict[str, Any]]) -> tuple[str, ArmCalibration, list[float]]:
+    """The calibration of the setup told with one error, and the found shoulder's error (cm):
+    along the world axes, then along the camera's line of sight to the shoulder (positive away
+    from the camera) and across it."""
+    label, fields = job
+    seq = make_sequence(SynthOptions(**CALIBRATION_CLIP))
+    images = [seq.render(i) for i in range(len(seq))]
+    fps = seq.opts.fps
+    told = misstate(seq.setup, SetupError(**fields))
+    cal = calibrate_arm(lambda: ((im, i / fps, i) for i, im in enumerate(images)), told)
+    # where the camera places the found shoulder, against where it places the true one
+    found = cal.setup.arm.shoulder_world - cal.setup.camera.position
+    truth = seq.setup.arm.shoulder_world - seq.setup.camera.position
+    off = found - truth
+    ray = truth / np.linalg.norm(truth)
+    along = float(off @ ray)
+    across = float(np.linalg.norm(off - along * ray))
+    return label, cal, [100 * float(v) for v in (*off, along, across)]
+
+
+def run(
+    job: tuple[str, dict[str, Any], float, Errors, list[str], dict[str, ArmCalibration]],
+) -> dict[str, Any]:
+    name, kwargs, speed, errors, assignments, calibrations = job
     seq = make_sequence(SynthOptions(speed=speed, **kwargs))
     frames = [seq.render(i) for i in range(len(seq))]
     options = tracker_options(assignments)
     out: dict[str, Any] = {"sequence": name}
     for label, fields in [("true setup", {}), *errors]:
-        setup = misstate(seq.setup, SetupError(**fields)) if fields else None
-        results = track_sequence(seq, options, images=frames, setup=setup).results
+        told = misstate(seq.setup, SetupError(**fields)) if fields else None
+        results = track_sequence(seq, options, images=frames, setup=told).results
         out[label] = score_track(seq, results).to_dict()
+        if label in calibrations:
+            setup = calibrations[label].applied(told if told is not None else seq.setup)
+            results = track_sequence(seq, options, images=frames, setup=setup).results
+            out[f"{label}, calibrated"] = score_track(seq, results).to_dict()
     return out
 
 
@@ -80,14 +117,33 @@ def main() -> None:
     ap.add_argument("--error", action="append", default=[], help="label:name=value[,name=value...]")
     ap.add_argument("--option", action="append", default=[], help="a TrackerOptions field, name=value")
     ap.add_argument("--json", default=None, help="write every score to this file")
+    ap.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="also track with each setup calibrated by armtrack calibrate arm on a clip of the routine",
+    )
     args = ap.parse_args()
     tracker_options(args.option)  # a bad option fails here, not in every worker
     errors = [parse_error(e) for e in args.error] or ERRORS
     labels = [label for label, _ in errors]
     if len(set(labels)) != len(labels) or "true setup" in labels:
         raise SystemExit(f"--error labels must differ from each other and from 'true setup', got {labels}")
-    jobs = [(n, k, args.speed, errors, args.option) for n, k in sequences()]
+    calibrations: dict[str, ArmCalibration] = {}
     with mp.Pool(2, initializer=limit_threads) as pool:
+        if args.calibrate:
+            print(
+                "| setup told the tracker | shoulder found, off by (x, y, z cm) | along the line of sight, "
+                "across (cm) | held frames | clip tracked |"
+            )
+            print("| --- | --- | --- | --- | --- |")
+            for label, cal, off in pool.map(calibrate, [("true setup", {}), *errors]):
+                calibrations[label] = cal
+                share = ", ".join(f"{100 * s:.0f} %" for s in cal.tracked_share)
+                print(
+                    f"| {label} | {off[0]:+.1f}, {off[1]:+.1f}, {off[2]:+.1f} | {len(cal.frames)} | {share} |"
+                )
+            print()
+        jobs = [(n, k, args.speed, errors, args.option, calibrations) for n, k in sequences()]
         rows = pool.map(run, jobs)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
@@ -96,7 +152,9 @@ def main() -> None:
     print(f"{len(rows)} sequences of docs/devset.py at speed {args.speed:.2f}\n")
     print("| setup told the tracker | tracked | difference (points) | no loss | hand RMS, median (cm) |")
     print("| --- | --- | --- | --- | --- |")
-    for label in ["true setup", *(e[0] for e in errors)]:
+    for label in [x for e in ["true setup", *(e[0] for e in errors)] for x in (e, f"{e}, calibrated")]:
+        if label not in rows[0]:
+            continue
         figs = [r[label] for r in rows]
         shares = [float(d["tracked_share"]) for d in figs]
         diffs = [100 * (s - b) for s, b in zip(shares, base, strict=True)]

@@ -10,6 +10,7 @@ import pytest
 
 from armtrack.synth.bvh import load_bvh
 from armtrack.synth.motion import (
+    CALIBRATION_POSES,
     MAX_FLEXION_RAD,
     MOCAP_EASE_S,
     PingPong,
@@ -86,7 +87,7 @@ def test_speed_one_third_traces_the_same_path_three_times_slower() -> None:
     assert np.ptp(a, axis=0).max() > 0.15  # the hand really moved
 
 
-@pytest.mark.parametrize("motion", ["reach", "repeat", "wave"])
+@pytest.mark.parametrize("motion", ["reach", "repeat", "wave", "calibrate"])
 def test_motions_keep_limb_lengths_joint_limits_and_view(motion: str) -> None:
     seq = make_sequence(SynthOptions(motion=motion, seconds=8.0, seed=1))
     upper, fore, hand = _lengths(seq.truth)
@@ -98,6 +99,26 @@ def test_motions_keep_limb_lengths_joint_limits_and_view(motion: str) -> None:
     uv, front = seq.setup.camera.project(seq.truth.hand)
     inside = front & (uv[:, 0] >= 0) & (uv[:, 0] < 640) & (uv[:, 1] >= 0) & (uv[:, 1] < 480)
     assert inside.mean() > 0.95
+
+
+def test_calibration_routine_holds_poses_whose_upper_arm_points_different_ways() -> None:
+    """The routine of ``armtrack calibrate arm``: each pose held still for 1.5 s, the upper arm
+    out to the side, raised, forward, hanging..., all of the arm in view, and back to the start."""
+    seq = make_sequence(SynthOptions(motion="calibrate", seconds=28.0, seed=4))
+    tr = seq.truth
+    hand = tr.hand[seq.motion_start_frame :]
+    still = np.linalg.norm(np.diff(hand, axis=0), axis=1) < 1e-9
+    starts = np.flatnonzero(still & ~np.concatenate([[False], still[:-1]]))
+    ends = np.flatnonzero(still & ~np.concatenate([still[1:], [False]]))
+    lengths = ends - starts + 1
+    assert len(lengths) == len(CALIBRATION_POSES) + 1  # and back to the start pose, held at the end
+    assert np.all(np.abs(lengths[:-1] - 45) <= 1)
+    upper = (tr.elbow - seq.setup.arm.shoulder_world)[seq.motion_start_frame + starts[:-1]] / 0.30
+    angles = np.degrees(np.arccos(np.clip(upper @ upper.T, -1.0, 1.0)))[np.triu_indices(len(upper), 1)]
+    assert angles.min() > 15.0 and angles.max() > 80.0
+    np.testing.assert_allclose(hand[-1], tr.hand[seq.motion_start_frame], atol=1e-9)
+    for pts in (tr.elbow, tr.hand):
+        assert seq.setup.camera.in_image(pts).all()
 
 
 def test_repeat_holds_each_of_four_marks_for_one_second_at_the_same_place() -> None:

@@ -1,10 +1,12 @@
-"""`armtrack calibrate`: the camera's intrinsics from checkerboard views, and its pose to the shoulder.
+"""`armtrack calibrate`: the camera's intrinsics from checkerboard views, its pose to the shoulder,
+and the shoulder's place from held arm poses.
 
 ``armtrack calibrate intrinsics`` finds a checkerboard in images or a video, calibrates
 fx, fy, cx, cy and k1, k2, p1, p2, k3, and writes them into a setup file's ``[camera]``.
 ``armtrack calibrate pose`` finds the camera's position and rotation relative to the
 shoulder, from a board laid at a measured place (``--board-image``) or from measured
-distances and angles (``--guided``).
+distances and angles (``--guided``). ``armtrack calibrate arm`` refines the shoulder's place
+from a clip of the calibration routine (:mod:`armtrack.calib.arm`).
 """
 
 from __future__ import annotations
@@ -66,11 +68,13 @@ def _formatter(prog: str) -> argparse.HelpFormatter:
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "calibrate",
-        help="calibrate the camera: intrinsics from a checkerboard, pose relative to the shoulder",
-        description="Calibrate the camera in two steps: 'intrinsics' (focal lengths, principal point and "
-        "distortion from checkerboard views, written into a setup's [camera]) and 'pose' (the camera's "
+        help="calibrate the camera: intrinsics from a checkerboard, pose relative to the shoulder, "
+        "the shoulder from held arm poses",
+        description="Calibrate in three steps: 'intrinsics' (focal lengths, principal point and "
+        "distortion from checkerboard views, written into a setup's [camera]), 'pose' (the camera's "
         "position and rotation relative to the shoulder, from a board at a measured place or from "
-        "measured distances and angles with --guided).",
+        "measured distances and angles with --guided) and 'arm' (the shoulder's place refined from a "
+        "clip of a few held arm poses).",
         formatter_class=_formatter,
     )
     p.set_defaults(func=lambda args: (p.print_help(sys.stderr), 2)[1])
@@ -172,6 +176,30 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--out", required=True, metavar="OUT.toml", help="setup file to write (may equal --setup)"
     )
     pp.set_defaults(func=run_pose)
+
+    pa = steps.add_parser(
+        "arm",
+        help="the shoulder's place from a clip of held arm poses",
+        description="Track SOURCE, a clip of the calibration routine (the empty scene for [start] frame "
+        "frames, then the start pose and a few poses held still for a second each: the arm out to the "
+        "side, raised, forward, hanging, across; README section 4), pick the held poses that differ "
+        "most and fit the shoulder's position to them; write the setup with its world origin at the "
+        "fitted shoulder (the camera moved by as much the other way). The lengths and diameters stay as "
+        "measured: the images carry no scale.",
+        formatter_class=_formatter,
+    )
+    pa.add_argument("source", help="video file, folder of images or sequence folder (not a live camera)")
+    pa.add_argument("--setup", required=True, metavar="SETUP.toml", help="the setup as measured")
+    pa.add_argument(
+        "--out", required=True, metavar="OUT.toml", help="setup file to write (may equal --setup)"
+    )
+    pa.add_argument("--views", type=int, default=12, metavar="N", help="held frames fitted, at most")
+    pa.add_argument("--rounds", type=int, default=2, metavar="N", help="track-and-fit rounds")
+    pa.add_argument(
+        "--fps", type=float, default=None, help="frame rate for timestamps (default: the source's)"
+    )
+    pa.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    pa.set_defaults(func=run_arm)
 
 
 def _board_args(p: argparse.ArgumentParser) -> None:
@@ -371,6 +399,70 @@ def run_pose(args: argparse.Namespace) -> int:
     setup = replace(base, camera=solved, path=None)
     save_setup(setup, out)
     print(f"wrote {out}")
+    return 0
+
+
+# ---------------------------------------------------------------------- arm
+def run_arm(args: argparse.Namespace) -> int:
+    import json
+
+    from armtrack.calib.arm import ArmCalibrationOptions, calibrate_arm
+    from armtrack.io.video import FileSource
+
+    _positive_int(args.views, "--views")
+    _positive_int(args.rounds, "--rounds")
+    if args.views < 3:
+        raise UserError(f"--views: at least 3 held poses are needed, got {args.views}")
+    out = _check_out(args.out)
+    setup = load_setup(args.setup)
+    source = Path(args.source)
+    with FileSource(source, fps=args.fps or setup.camera.fps) as probe:
+        if (probe.width, probe.height) != (setup.camera.width, setup.camera.height):
+            raise UserError(
+                f"{source}: frames of {probe.width}x{probe.height}, the setup's camera is "
+                f"{setup.camera.width}x{setup.camera.height}"
+            )
+
+    def frames():  # type: ignore[no-untyped-def]
+        with FileSource(source, fps=args.fps or setup.camera.fps) as clip:
+            for frame in clip:
+                yield frame.image, frame.time_s, frame.index
+
+    options = ArmCalibrationOptions(views=args.views, rounds=args.rounds)
+    try:
+        result = calibrate_arm(frames, setup, options)
+    except ValueError as exc:
+        raise UserError(f"calibrate arm: {exc}") from None
+    new = replace(result.setup, path=None)
+    save_setup(new, out)
+    fit = result.fit
+    summary = {
+        "shoulder_shift_m": [float(v) for v in result.shoulder_world - setup.arm.shoulder_world],
+        "shoulder_std_m": [float(v) for v in fit.shoulder_std_m],
+        "frames": result.frames,
+        "tracked_share": result.tracked_share,
+        "agreement_before": float(np.mean(result.first_agreement)),
+        "agreement_after": float(np.mean(fit.agreement_after)),
+        "out": str(out),
+    }
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    dx, dy, dz = (100 * v for v in result.shoulder_world - setup.arm.shoulder_world)
+    sx, sy, sz = (100 * v for v in fit.shoulder_std_m)
+    print(f"held frames fitted: {len(result.frames)} ({', '.join(str(f) for f in result.frames)})")
+    print(
+        f"the shoulder moved x {dx:+.1f}  y {dy:+.1f}  z {dz:+.1f} cm (x toward the camera, z up; "
+        f"standard deviation about {sx:.1f}, {sy:.1f}, {sz:.1f} cm from the fit alone)"
+    )
+    before = 100 * float(np.mean(result.first_agreement))
+    after = 100 * float(np.mean(fit.agreement_after))
+    tracked = ", ".join(f"{100 * s:.0f} %" for s in result.tracked_share)
+    print(
+        f"outline and mask overlap (intersection over union) {before:.0f} % -> {after:.0f} %; "
+        f"clip tracked {tracked} per round"
+    )
+    print(f"wrote {out} (its world origin at the fitted shoulder)")
     return 0
 
 

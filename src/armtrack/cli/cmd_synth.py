@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (created if missing)")
     p.add_argument(
         "--motion",
-        choices=("reach", "repeat", "wave", "mocap"),
+        choices=("reach", "repeat", "wave", "mocap", "calibrate"),
         default="reach",
         help="reach: minimum-jerk reaches between random targets; repeat: moves between 4 marks "
         "with 1 s holds (truth has a mark column); wave: waving; mocap: a BVH clip (--bvh)",

@@ -522,6 +522,53 @@ def repeat_motion(
     return PlannedMotion(shape, times, points)
 
 
+#: The arm-calibration routine (``armtrack calibrate arm``): wrist relative to the shoulder
+#: (forward, along the arm's own side, up; metres, for lengths 0.30 and 0.26, scaled to the arm's)
+#: and swivel (degrees), each held still. The upper arm points a different way in each (out to
+#: the side, raised, forward and down, hanging, across), so that the poses, which share the
+#: shoulder, tell where it is.
+CALIBRATION_POSES: tuple[tuple[tuple[float, float, float], float], ...] = (
+    ((0.06, 0.52, 0.02), 0.0),  # straight out to the side, level
+    ((0.08, 0.38, 0.34), 0.0),  # out to the side and up
+    ((0.36, 0.34, -0.06), 0.0),  # forward and out to the side, level
+    ((0.10, 0.36, 0.10), 60.0),  # elbow out to the side, forearm raised
+    ((0.02, 0.16, -0.52), 0.0),  # hanging at the side, a little out
+    ((0.30, -0.10, -0.10), 10.0),  # forward, the forearm across the body
+)
+
+
+def calibration_motion(
+    shape: ArmShape, rng: np.random.Generator, *, speed: float, hold_s: float = 1.5
+) -> PlannedMotion:
+    """The calibration routine: from the start pose through :data:`CALIBRATION_POSES`, each held
+    ``hold_s`` (output seconds, not scaled), moving at ``speed``, and back to the start pose.
+
+    The seed moves each wrist target by up to 3 cm and each swivel by up to 8 degrees, as a
+    person follows the instructions only roughly.
+    """
+    scale = (shape.upper_arm_length + shape.forearm_length) / 0.56
+    lat = shape.side_sign
+    start = _waypoint_from_states(shape, start_states(shape))
+    targets = []
+    for (fwd, side, up), swivel_deg in CALIBRATION_POSES:
+        wrist = np.array([fwd, side * lat, up]) * scale + rng.uniform(-0.03, 0.03, 3)
+        swivel = math.radians(swivel_deg + float(rng.uniform(-8.0, 8.0)))
+        targets.append(Waypoint(wrist, swivel, 0.0))
+    cur = start
+    times = [0.0]
+    points = [cur]
+    t = 0.0
+    for nxt in [*targets, start]:
+        t += reach_duration_s(hand_travel(shape, cur, nxt)) / speed
+        times.append(t)
+        points.append(nxt)
+        t += hold_s
+        times.append(t)
+        points.append(nxt)
+        cur = nxt
+    return PlannedMotion(shape, times, points)
+
+
 class FunctionMotion(Motion):
     """A motion given by a function of time (output seconds) to states."""
 

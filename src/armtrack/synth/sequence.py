@@ -29,6 +29,7 @@ from armtrack.synth.motion import (
     CutMotion,
     LeaveMotion,
     Motion,
+    calibration_motion,
     idle_arm_motion,
     joints_from_states,
     mocap_motion,
@@ -44,7 +45,7 @@ from armtrack.synth.scene import OTHER_ARM_LENGTHS, other_shoulder
 
 FloatArray = NDArray[np.float64]
 
-MOTIONS = ("reach", "repeat", "wave", "mocap")
+MOTIONS = ("reach", "repeat", "wave", "mocap", "calibrate")
 OTHER_ARM = ("still", "moving")
 SLEEVES = ("short", "long")
 
@@ -154,6 +155,8 @@ def build_motion(opts: SynthOptions, shape: ArmShape, camera: Camera, clip: BvhC
         motion = reach_motion(shape, camera, rng, seconds=opts.seconds, speed=opts.speed, max_bend_rad=bend)
     elif opts.motion == "repeat":
         motion = repeat_motion(shape, rng, seconds=opts.seconds, speed=opts.speed)
+    elif opts.motion == "calibrate":
+        motion = calibration_motion(shape, rng, speed=opts.speed)
     elif opts.motion == "wave":
         motion = wave_motion(shape, speed=opts.speed, max_bend_rad=bend, rng=rng)
     else:
