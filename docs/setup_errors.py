@@ -140,7 +140,8 @@ def main() -> None:
                 calibrations[label] = cal
                 share = ", ".join(f"{100 * s:.0f} %" for s in cal.tracked_share)
                 print(
-                    f"| {label} | {off[0]:+.1f}, {off[1]:+.1f}, {off[2]:+.1f} | {len(cal.frames)} | {share} |"
+                    f"| {label} | {off[0]:+.1f}, {off[1]:+.1f}, {off[2]:+.1f} | {off[3]:+.1f}, {off[4]:.1f} "
+                    f"| {len(cal.frames)} | {share} |"
                 )
             print()
         jobs = [(n, k, args.speed, errors, args.option, calibrations) for n, k in sequences()]

@@ -8,8 +8,8 @@ candidates; of those, the ones whose arm directions differ most are kept; and
 again with the fitted setup (its track is better) and fits again from its poses.
 
 The setup written has its world origin at the fitted shoulder (FORMATS.md: the origin is the
-shoulder joint): the camera is moved by what the shoulder moved, the other way, and ``[start]``
-with it, so that the stated numbers keep their meaning relative to the shoulder.
+shoulder joint): the camera and the ``[start]`` points are given relative to the found shoulder,
+so that they stay where they were in the room and the camera sees the arm as before.
 """
 
 from __future__ import annotations
@@ -157,7 +157,7 @@ def _spread(candidates: list[tuple[int, NDArray[np.uint8], ArmPose]], n: int) ->
 def calibrate_arm(
     frames: Frames, setup: Setup, options: ArmCalibrationOptions | None = None
 ) -> ArmCalibration:
-    """Fit the shoulder (and the lengths) to the held poses of a clip; see the module docstring.
+    """Fit the shoulder to the held poses of a clip; see the module docstring.
 
     ``frames`` makes a fresh iterator over the clip's (image, time_s, frame index) on each call,
     one per round. Raises ValueError where the clip has fewer than three held, tracked frames.

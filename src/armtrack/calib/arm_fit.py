@@ -418,10 +418,6 @@ def fit_arm(
             f_scale=opts.robust_scale * w_px,
             max_nfev=opts.max_evaluations,
             x_scale=1.0,
-            # a hundredth of a millimetre or of a milliradian, a thousandth of the cost: well below
-            # what the images tell, and what is left of the iterations when the steps get that small
-            xtol=1e-3,
-            ftol=1e-3,
         )
         x = sol.x
         jtj = sol.jac.T @ sol.jac

@@ -9,8 +9,9 @@ arm's lengths, so every motion keeps the setup's limb lengths exactly.
 
 from __future__ import annotations
 
+import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -504,21 +505,39 @@ def repeat_motion(
 ) -> PlannedMotion:
     """Rounds of moves through the 4 marks, each held ``hold_s`` (output seconds, not scaled)."""
     marks = repeat_marks(shape)
-    cur = _waypoint_from_states(shape, start_states(shape))
+
+    def move_s(a: Waypoint, b: Waypoint) -> float:
+        return reach_duration_s(hand_travel(shape, a, b)) / speed * float(rng.uniform(0.9, 1.1))
+
+    start = _waypoint_from_states(shape, start_states(shape))
+    return _held_moves(shape, start, (marks[k % 4] for k in itertools.count()), move_s, hold_s, seconds)
+
+
+def _held_moves(
+    shape: ArmShape,
+    start: Waypoint,
+    targets: Iterable[Waypoint],
+    move_s: Callable[[Waypoint, Waypoint], float],
+    hold_s: float,
+    until_s: float = math.inf,
+) -> PlannedMotion:
+    """Minimum-jerk moves from ``start`` to each of ``targets`` in turn, each lasting ``move_s``
+    (from, to) and followed by a hold of ``hold_s``, until the targets run out or a move would
+    start after ``until_s``."""
+    cur = start
     times = [0.0]
     points = [cur]
     t = 0.0
-    k = 0
-    while t < seconds + 1e-9:
-        nxt = marks[k % 4]
-        t += reach_duration_s(hand_travel(shape, cur, nxt)) / speed * float(rng.uniform(0.9, 1.1))
+    for nxt in targets:
+        if not t < until_s + 1e-9:
+            break
+        t += move_s(cur, nxt)
         times.append(t)
         points.append(nxt)
         t += hold_s
         times.append(t)
         points.append(nxt)
         cur = nxt
-        k += 1
     return PlannedMotion(shape, times, points)
 
 
@@ -554,19 +573,13 @@ def calibration_motion(
         wrist = np.array([fwd, side * lat, up]) * scale + rng.uniform(-0.03, 0.03, 3)
         swivel = math.radians(swivel_deg + float(rng.uniform(-8.0, 8.0)))
         targets.append(Waypoint(wrist, swivel, 0.0))
-    cur = start
-    times = [0.0]
-    points = [cur]
-    t = 0.0
-    for nxt in [*targets, start]:
-        t += reach_duration_s(hand_travel(shape, cur, nxt)) / speed
-        times.append(t)
-        points.append(nxt)
-        t += hold_s
-        times.append(t)
-        points.append(nxt)
-        cur = nxt
-    return PlannedMotion(shape, times, points)
+    return _held_moves(
+        shape,
+        start,
+        [*targets, start],
+        lambda a, b: reach_duration_s(hand_travel(shape, a, b)) / speed,
+        hold_s,
+    )
 
 
 class FunctionMotion(Motion):
