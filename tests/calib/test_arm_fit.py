@@ -10,7 +10,15 @@ import numpy as np
 import pytest
 
 from armtrack.calib.arm import recentred
-from armtrack.calib.arm_fit import ArmFitOptions, PoseView, blurred_silhouette, body_mask, fit_arm, limb_hulls
+from armtrack.calib.arm_fit import (
+    ArmFit,
+    ArmFitOptions,
+    PoseView,
+    blurred_silhouette,
+    body_mask,
+    fit_arm,
+    limb_hulls,
+)
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
 from armtrack.geometry.camera import Camera
 from armtrack.geometry.setup import Setup, StartPose
@@ -133,3 +141,36 @@ def test_recentred_moves_the_frame_not_the_image(camera: Camera) -> None:
         uv0, _ = camera.project(before[None])
         uv1, _ = moved.camera.project(after[None])
         assert np.allclose(uv0, uv1, atol=1e-9)
+
+
+def test_rounds_add_up_and_carry_over(camera: Camera, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two rounds, each finding the shoulder a little away from where the last left it: the
+    shoulder found is their sum in the given frame, the written setup's origin lies there, and
+    ``applied`` carries the same move over to another setup of the scene."""
+    import armtrack.calib.arm as calib_arm
+
+    moves = iter([np.array([0.01, -0.02, 0.03]), np.array([0.002, 0.001, -0.004])])
+    pose = _poses(ArmShape())[0]
+
+    def fake_views(frames, setup, options):  # type: ignore[no-untyped-def]
+        return [PoseView(np.zeros((2, 2), np.uint8), pose)] * 3, [5, 6, 7], 1.0
+
+    def fake_fit(camera, arm, views, options):  # type: ignore[no-untyped-def]
+        moved = replace(arm, shoulder=tuple(arm.shoulder_world + next(moves)))
+        ones = np.ones(3)
+        return ArmFit(moved, [pose] * 3, np.zeros(3), np.zeros(3), np.zeros(2), np.ones(2), ones, ones, 0.0)
+
+    monkeypatch.setattr(calib_arm, "held_views", fake_views)
+    monkeypatch.setattr(calib_arm, "fit_arm", fake_fit)
+    told = Setup(
+        camera, ArmShape(shoulder=(0.0, 0.0, -0.03)), StartPose(40, (0.05, -0.1, -0.3), (0.3, 0.0, -0.4))
+    )
+    cal = calib_arm.calibrate_arm(lambda: iter(()), told, calib_arm.ArmCalibrationOptions(rounds=2))
+    found = np.array([0.012, -0.019, -0.004])  # the told shoulder, then both moves
+    assert np.allclose(cal.shoulder_world, found)
+    assert np.allclose(cal.setup.camera.position, camera.position - found)
+    assert cal.setup.arm.shoulder == (0.0, 0.0, 0.0) and len(cal.agreement) == 2
+    other = replace(told, start=StartPose(90, (0.0, -0.1, -0.3), (0.2, -0.1, -0.5)))
+    carried = cal.applied(other)
+    assert np.allclose(carried.camera.position, cal.setup.camera.position)
+    assert carried.start is not None and np.allclose(carried.start.hand, np.array([0.2, -0.1, -0.5]) - found)

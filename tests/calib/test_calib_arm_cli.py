@@ -42,11 +42,18 @@ def test_calibrate_arm_moves_a_low_shoulder_up(
     assert len(summary["frames"]) == 6 and summary["tracked_share"][0] > 0.9
     calibrated = load_setup(out)
     assert calibrated.arm.shoulder == (0.0, 0.0, 0.0)
-    before = np.linalg.norm(_shoulder_in_camera(told_path) - _shoulder_in_camera(clip / "setup.toml"))
-    after = np.linalg.norm(_shoulder_in_camera(out) - _shoulder_in_camera(clip / "setup.toml"))
-    assert before == pytest.approx(0.03)
-    assert after < 0.5 * before, (before, after)
-    assert summary["agreement_after"] > summary["agreement_before"]
+    truth_cam = _shoulder_in_camera(clip / "setup.toml")
+    ray = truth_cam / np.linalg.norm(truth_cam)
+    before = _shoulder_in_camera(told_path) - truth_cam
+    after = _shoulder_in_camera(out) - truth_cam
+    assert np.linalg.norm(before) == pytest.approx(0.03)
+    # across the line of sight the image places the shoulder; along it, the outline's size
+    across_before = np.linalg.norm(before - (before @ ray) * ray)
+    across_after = np.linalg.norm(after - (after @ ray) * ray)
+    assert across_before > 0.025 and across_after < 0.01, (across_before, across_after)
+    assert abs(after @ ray) < 0.04, after @ ray
+    ((overlap_before, overlap_after),) = summary["agreement_per_round"]
+    assert overlap_after > overlap_before
 
 
 def test_calibrate_arm_refuses_bad_input(
@@ -57,6 +64,7 @@ def test_calibrate_arm_refuses_bad_input(
     cases = [
         (["--views", "2"], "at least 3"),
         (["--rounds", "0"], "--rounds"),
+        (["--fps", "-30"], "--fps must be positive"),
     ]
     for extra, message in cases:
         assert main(["calibrate", "arm", str(clip), "--setup", str(setup), "--out", str(out), *extra]) == 2
@@ -68,4 +76,13 @@ def test_calibrate_arm_refuses_bad_input(
     assert "320x240" in capsys.readouterr().err
     assert main(["calibrate", "arm", str(tmp_path / "none"), "--setup", str(setup), "--out", str(out)]) == 2
     assert "no such file" in capsys.readouterr().err
+    # a clip that is all background for the setup: nothing tracked, nothing held
+    late = tmp_path / "late.toml"
+    base = load_setup(setup)
+    assert base.start is not None
+    save_setup(replace(base, start=replace(base.start, frame=10_000), path=None), late)
+    assert (
+        main(["calibrate", "arm", str(clip), "--setup", str(late), "--out", str(out), "--rounds", "1"]) == 2
+    )
+    assert "only 0 held, tracked frames" in capsys.readouterr().err
     assert not out.exists()

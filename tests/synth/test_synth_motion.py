@@ -113,6 +113,9 @@ def test_calibration_routine_holds_poses_whose_upper_arm_points_different_ways()
     lengths = ends - starts + 1
     assert len(lengths) == len(CALIBRATION_POSES) + 1  # and back to the start pose, held at the end
     assert np.all(np.abs(lengths[:-1] - 45) <= 1)
+    # the first is out to the arm's own side (a right arm's: toward -y), level
+    first_wrist = tr.wrist[seq.motion_start_frame + starts[0]] - seq.setup.arm.shoulder_world
+    assert first_wrist[1] < -0.45 and abs(first_wrist[2]) < 0.06
     upper = (tr.elbow - seq.setup.arm.shoulder_world)[seq.motion_start_frame + starts[:-1]] / 0.30
     angles = np.degrees(np.arccos(np.clip(upper @ upper.T, -1.0, 1.0)))[np.triu_indices(len(upper), 1)]
     assert angles.min() > 15.0 and angles.max() > 80.0

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armtrack.calib.arm_fit import ArmFit, ArmFitOptions, PoseView, fit_arm
+from armtrack.errors import UserError
 from armtrack.geometry.arm import ArmPose, ArmShape, pose_from_positions
 from armtrack.geometry.setup import Setup
 from armtrack.tracking.result import FrameResult
@@ -62,16 +63,17 @@ class ArmCalibrationOptions:
 @dataclass(frozen=True, eq=False)
 class ArmCalibration:
     """The result: the new ``setup``; the last round's ``fit`` (in the frame of the round before's
-    setup); the first round's agreement before its fit (the outline as measured, per view,
-    :attr:`ArmFit.agreement_before`); the frames the last round used; the tracked share of the
-    clip per round; and where the shoulder was found, in the given setup's world frame.
+    setup); per round, the mean overlap of outline and mask before and after its fit
+    (:attr:`ArmFit.agreement_before`, ``agreement_after``); the frames the last round used; the
+    tracked share of the clip per round; and where the shoulder was found, in the given setup's
+    world frame.
 
     :meth:`applied` carries the calibration over to another setup of the same camera and person
     (another clip's start pose, say)."""
 
     setup: Setup
     fit: ArmFit
-    first_agreement: FloatArray
+    agreement: list[tuple[float, float]]
     frames: list[int]
     tracked_share: list[float]
     shoulder_world: FloatArray
@@ -159,8 +161,23 @@ def calibrate_arm(
 ) -> ArmCalibration:
     """Fit the shoulder to the held poses of a clip; see the module docstring.
 
-    ``frames`` makes a fresh iterator over the clip's (image, time_s, frame index) on each call,
-    one per round. Raises ValueError where the clip has fewer than three held, tracked frames.
+    Parameters
+    ----------
+    frames : callable
+        Makes a fresh iterator over the clip's (image, time_s, frame index) on each call, one per
+        round.
+    setup : Setup
+        The setup as measured.
+    options : ArmCalibrationOptions, optional
+
+    Returns
+    -------
+    ArmCalibration
+
+    Raises
+    ------
+    UserError
+        Where a round finds fewer than three held, tracked frames.
     """
     opts = options or ArmCalibrationOptions()
     current = setup
@@ -168,20 +185,22 @@ def calibrate_arm(
     shares: list[float] = []
     fit: ArmFit | None = None
     used: list[int] = []
-    first: FloatArray | None = None
+    agreement: list[tuple[float, float]] = []
     for _ in range(max(1, opts.rounds)):
         views, used, share = held_views(frames(), current, opts)
         shares.append(share)
         if len(views) < 3:
-            raise ValueError(
-                f"only {len(views)} held, tracked frames in the clip: hold each pose still for a second"
+            raise UserError(
+                f"calibrate arm: only {len(views)} held, tracked frames in the clip ({100 * share:.0f} % "
+                "of its frames after the background tracked): the clip must start with the empty scene "
+                "for [start] frame frames, and each pose be held still for a second and a half"
             )
         fit = fit_arm(current.camera, current.arm, views, opts.fit)
-        first = fit.agreement_before if first is None else first
+        agreement.append((float(np.mean(fit.agreement_before)), float(np.mean(fit.agreement_after))))
         total += fit.arm.shoulder_world - current.arm.shoulder_world
         current = recentred(current, fit.arm.shoulder_world, fit.arm)
-    assert fit is not None and first is not None
-    return ArmCalibration(current, fit, first, used, shares, setup.arm.shoulder_world + total)
+    assert fit is not None
+    return ArmCalibration(current, fit, agreement, used, shares, setup.arm.shoulder_world + total)
 
 
 __all__ = [

@@ -2,8 +2,8 @@
 
 The tracker takes the shoulder's position and the arm's lengths as given, and where they are a
 few centimetres off, the outline that best fits the image is that of a pose tilted in depth: a
-shoulder stated 3 cm low costs a fifth of the tracked frames (README, "A setup measured a little
-wrong"). While the arm tracks one pose, the angles absorb the shoulder's error; over poses that
+shoulder stated 3 cm low costs 21 points of the 74 % of frames tracked (README, "A setup measured
+a little wrong"). While the arm tracks one pose, the angles absorb the shoulder's error; over poses that
 point the upper arm different ways (out to the side, raised, forward, hanging), they cannot, as
 the shoulder is the point all of them turn about.
 
@@ -19,9 +19,10 @@ body's and carry no evidence, as the paper's flat regions.
 The scale of the scene is not in the images (an arm twice as large twice as far away images
 alike): what places the shoulder along the camera's line of sight is the outline's width and
 length against the stated diameters and lengths, and where those are off, so is the depth. On
-this project's renderer, whose limbs are drawn about a tenth slimmer than the cones of their
-stated diameters, the found shoulder lies about 2 cm too far from the camera, whatever the error
-it started from, and within a centimetre across the line of sight. The lengths and the diameters
+this project's renderer, which draws the forearm about a tenth slimmer than the cone of its
+stated diameters (and the upper arm with a bulge, the hand wider), the found shoulder lies 2 to 3
+cm too far from the camera, whatever the error it started from, and within a centimetre across
+the line of sight. The lengths and the diameters
 can be fitted too (``fit_lengths``, ``fit_diameters``, each with a prior), but on that renderer
 both made the shoulder worse (README, "A setup measured a little wrong"), so neither is the
 default, nor offered by ``armtrack calibrate arm``.
@@ -36,6 +37,7 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import least_squares
 from scipy.special import ndtr
 
@@ -95,7 +97,8 @@ class ArmFitOptions:
     robust_scale : float
         Where a pixel's difference is larger than this, its weight falls (soft L1 loss).
     max_evaluations : int
-        Evaluations of the cost per level, at most (each Jacobian takes a few more).
+        Evaluations of the cost per level, at most (each Jacobian takes 2 (n + 4) more, n the
+        shared numbers fitted).
     """
 
     levels: tuple[int, ...] = (4, 2)
@@ -142,9 +145,11 @@ class ArmFit:
         fitted).
     agreement_before, agreement_after : (K,) arrays
         Per view, the two silhouettes' intersection over their union (each where its blurred
-        value is above one half) over the compared pixels, with the first guess and with the fit.
+        value is above one half), with the first guess and with the fit, both over the pixels the
+        fit's finest level compares last.
     cost : float
-        The fit's robust cost at the finest level (half the sum of the loss over the pixels).
+        The fit's robust cost at the finest level (half the sum of the loss over the pixels and
+        the priors' rows).
     """
 
     arm: ArmShape
@@ -258,11 +263,10 @@ class _Level:
         h, w = masks[0].shape
         self.shape_px = (math.ceil(h / factor), math.ceil(w / factor))
         size = (self.shape_px[1], self.shape_px[0])
-        body_small = cv2.resize(body.astype(np.float32), size, interpolation=cv2.INTER_AREA)
         # the body grown by the blur's reach: its edge is no evidence of the arm either
         grow = max(1, int(round(2 * self.sigma)))
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * grow + 1, 2 * grow + 1))
-        body_small = cv2.dilate((body_small > 0.5).astype(np.uint8), kernel)
+        body_small = cv2.dilate((_reduced(body, factor) > 0.5).astype(np.uint8), kernel)
         margin = int(math.ceil(options.margin_px / factor + 3 * self.sigma))
         # the blur of the model's silhouette in full-size pixels, with the averaging of each
         # full-size pixel and of each reduced one (boxes of 1 / f and 1 reduced pixel)
@@ -270,9 +274,7 @@ class _Level:
         self.pixels: list[tuple[FloatArray, FloatArray]] = []
         self.targets: list[FloatArray] = []
         for mask, (arm, pose) in zip(masks, guesses, strict=True):
-            small = np.asarray(
-                cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA), np.float32
-            )
+            small = _reduced(mask, factor)
             hulls = limb_hulls(camera, arm, pose)
             if hulls:
                 pts = np.concatenate(hulls)
@@ -305,12 +307,10 @@ class _Level:
         blurred = cv2.GaussianBlur(img, (0, 0), self.sigma, borderType=cv2.BORDER_REPLICATE)
         return np.asarray(blurred, dtype=np.float32)
 
-    def model(
-        self, k: int, arm: ArmShape, pose: ArmPose, pixels: tuple[FloatArray, FloatArray] | None = None
-    ) -> FloatArray:
-        """The model's blurred silhouette at view ``k``'s compared pixels (or at ``pixels``, full-size
-        coordinates): a smooth function of the pose, unlike any rasterised fill."""
-        u, v = self.pixels[k] if pixels is None else pixels
+    def model(self, k: int, arm: ArmShape, pose: ArmPose) -> FloatArray:
+        """The model's blurred silhouette at view ``k``'s compared pixels: a smooth function of
+        the pose, unlike any rasterised fill."""
+        u, v = self.pixels[k]
         return blurred_silhouette(limb_hulls(self.camera, arm, pose), u, v, self.sigma_full)
 
     def residual(self, k: int, arm: ArmShape, pose: ArmPose) -> FloatArray:
@@ -323,10 +323,33 @@ class _Level:
         return float(np.mean(model[judged] == image[judged])) if judged.any() else 0.0
 
 
+def _reduced(mask: U8Array, factor: int) -> NDArray[np.float32]:
+    """``mask``'s share of foreground in each ``factor`` x ``factor`` block: the image padded to
+    whole blocks first (its edge repeated), so that a reduced pixel covers exactly one block."""
+    h, w = mask.shape
+    padded = cv2.copyMakeBorder(mask.astype(np.float32), 0, -h % factor, 0, -w % factor, cv2.BORDER_REPLICATE)
+    size = (padded.shape[1] // factor, padded.shape[0] // factor)
+    return np.asarray(cv2.resize(padded, size, interpolation=cv2.INTER_AREA), dtype=np.float32)
+
+
 def fit_arm(
     camera: Camera, arm: ArmShape, views: Sequence[PoseView], options: ArmFitOptions | None = None
 ) -> ArmFit:
-    """Fit the shoulder (and the lengths) to held poses; see the module docstring.
+    """Fit the shoulder (and, where the options ask, the diameters and lengths) to held poses;
+    see the module docstring.
+
+    Parameters
+    ----------
+    camera : Camera
+    arm : ArmShape
+        The arm as stated; the shoulder starts where it says.
+    views : sequence of PoseView
+        At least three held poses, each a full-size mask and a first guess of the pose.
+    options : ArmFitOptions, optional
+
+    Returns
+    -------
+    ArmFit
 
     Raises
     ------
@@ -369,8 +392,6 @@ def fit_arm(
 
     shape0, poses0 = unpack(x)
     masks = [v.mask for v in views]
-    first = _Level(camera, masks, body, [(shape0, p) for p in poses0], opts.levels[-1], opts)
-    agreement_before = np.array([first.agreement(k, shape0, p) for k, p in enumerate(poses0)])
     cov = np.full((n_global, n_global), np.nan)
     sol = None
     for factor in opts.levels:
@@ -393,7 +414,7 @@ def fit_arm(
         ) -> FloatArray:
             n_res = int(offsets[-1]) + len(prior_rows(xv))
             jac = np.zeros((n_res, len(xv)))
-            step = 0.25  # a quarter of a centimetre or centiradian: about a reduced pixel
+            step = 0.25  # a quarter of a centimetre or centiradian: about a full-size pixel
             for j in range(n_global):
                 d = np.zeros_like(xv)
                 d[j] = step
@@ -420,16 +441,16 @@ def fit_arm(
             x_scale=1.0,
         )
         x = sol.x
-        jtj = sol.jac.T @ sol.jac
         try:
-            cov = np.linalg.inv(jtj)[:n_global, :n_global]
+            factor_jtj = cho_factor(sol.jac.T @ sol.jac)
+            cov = cho_solve(factor_jtj, np.eye(len(x)))[:n_global, :n_global]
         except np.linalg.LinAlgError:
             cov = np.full((n_global, n_global), np.nan)
     assert sol is not None, "at least one level"
     shape_f, poses_f = unpack(x)
-    last = _Level(
-        camera, [v.mask for v in views], body, [(shape_f, p) for p in poses_f], opts.levels[-1], opts
-    )
+    # both judged on the same pixels, those around the fit's outline and the mask's edges
+    last = _Level(camera, masks, body, [(shape_f, p) for p in poses_f], opts.levels[-1], opts)
+    agreement_before = np.array([last.agreement(k, shape0, p) for k, p in enumerate(poses0)])
     agreement_after = np.array([last.agreement(k, shape_f, p) for k, p in enumerate(poses_f)])
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * _CM
     return ArmFit(

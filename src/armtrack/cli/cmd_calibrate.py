@@ -181,8 +181,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "arm",
         help="the shoulder's place from a clip of held arm poses",
         description="Track SOURCE, a clip of the calibration routine (the empty scene for [start] frame "
-        "frames, then the start pose and a few poses held still for a second each: the arm out to the "
-        "side, raised, forward, hanging, across; README section 4), pick the held poses that differ "
+        "frames, then the start pose and six poses held still for a second and a half each: the arm out "
+        "to the side, out and raised, forward and out, the elbow out with the forearm raised, hanging, "
+        "forward with the forearm across; README section 4), pick the held poses that differ "
         "most and fit the shoulder's position to them; write the setup with its world origin at the "
         "fitted shoulder (the camera moved by as much the other way). The lengths and diameters stay as "
         "measured: the images carry no scale.",
@@ -409,6 +410,8 @@ def run_arm(args: argparse.Namespace) -> int:
     from armtrack.calib.arm import ArmCalibrationOptions, calibrate_arm
     from armtrack.io.video import FileSource
 
+    if args.fps is not None and not args.fps > 0:
+        raise UserError(f"--fps must be positive, got {args.fps}")
     _positive_int(args.views, "--views")
     _positive_int(args.rounds, "--rounds")
     if args.views < 3:
@@ -429,10 +432,7 @@ def run_arm(args: argparse.Namespace) -> int:
                 yield frame.image, frame.time_s, frame.index
 
     options = ArmCalibrationOptions(views=args.views, rounds=args.rounds)
-    try:
-        result = calibrate_arm(frames, setup, options)
-    except ValueError as exc:
-        raise UserError(f"calibrate arm: {exc}") from None
+    result = calibrate_arm(frames, setup, options)
     new = replace(result.setup, path=None)
     save_setup(new, out)
     fit = result.fit
@@ -441,8 +441,7 @@ def run_arm(args: argparse.Namespace) -> int:
         "shoulder_std_m": [float(v) for v in fit.shoulder_std_m],
         "frames": result.frames,
         "tracked_share": result.tracked_share,
-        "agreement_before": float(np.mean(result.first_agreement)),
-        "agreement_after": float(np.mean(fit.agreement_after)),
+        "agreement_per_round": [list(pair) for pair in result.agreement],
         "out": str(out),
     }
     if args.json:
@@ -455,13 +454,10 @@ def run_arm(args: argparse.Namespace) -> int:
         f"the shoulder moved x {dx:+.1f}  y {dy:+.1f}  z {dz:+.1f} cm (x toward the camera, z up; "
         f"standard deviation about {sx:.1f}, {sy:.1f}, {sz:.1f} cm from the fit alone)"
     )
-    before = 100 * float(np.mean(result.first_agreement))
-    after = 100 * float(np.mean(fit.agreement_after))
+    overlap = ", ".join(f"{100 * a:.0f} -> {100 * b:.0f} %" for a, b in result.agreement)
     tracked = ", ".join(f"{100 * s:.0f} %" for s in result.tracked_share)
-    print(
-        f"outline and mask overlap (intersection over union) {before:.0f} % -> {after:.0f} %; "
-        f"clip tracked {tracked} per round"
-    )
+    print(f"outline and mask overlap (intersection over union), per round: {overlap}")
+    print(f"clip tracked per round: {tracked}")
     print(f"wrote {out} (its world origin at the fitted shoulder)")
     return 0
 

@@ -24,7 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         choices=("reach", "repeat", "wave", "mocap", "calibrate"),
         default="reach",
         help="reach: minimum-jerk reaches between random targets; repeat: moves between 4 marks "
-        "with 1 s holds (truth has a mark column); wave: waving; mocap: a BVH clip (--bvh)",
+        "with 1 s holds (truth has a mark column); wave: waving; mocap: a BVH clip (--bvh); calibrate: "
+        "the routine of 'armtrack calibrate arm', six poses held 1.5 s (27 s at --speed 0.333: give "
+        "--seconds 28)",
     )
     p.add_argument("--bvh", metavar="FILE", help="BVH clip for --motion mocap (CMU skeleton or CC rig)")
     p.add_argument("--start-time", type=float, default=0.0, help="seconds into the BVH clip to start at")

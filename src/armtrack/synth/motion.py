@@ -544,8 +544,8 @@ def _held_moves(
 #: The arm-calibration routine (``armtrack calibrate arm``): wrist relative to the shoulder
 #: (forward, along the arm's own side, up; metres, for lengths 0.30 and 0.26, scaled to the arm's)
 #: and swivel (degrees), each held still. The upper arm points a different way in each (out to
-#: the side, raised, forward and down, hanging, across), so that the poses, which share the
-#: shoulder, tell where it is.
+#: the side, raised, forward, hanging, across), so that the poses, which share the shoulder,
+#: tell where it is.
 CALIBRATION_POSES: tuple[tuple[tuple[float, float, float], float], ...] = (
     ((0.06, 0.52, 0.02), 0.0),  # straight out to the side, level
     ((0.08, 0.38, 0.34), 0.0),  # out to the side and up
@@ -562,8 +562,8 @@ def calibration_motion(
     """The calibration routine: from the start pose through :data:`CALIBRATION_POSES`, each held
     ``hold_s`` (output seconds, not scaled), moving at ``speed``, and back to the start pose.
 
-    The seed moves each wrist target by up to 3 cm and each swivel by up to 8 degrees, as a
-    person follows the instructions only roughly.
+    The seed moves each wrist target by up to 3 cm along each axis and each swivel by up to 8
+    degrees, as a person follows the instructions only roughly.
     """
     scale = (shape.upper_arm_length + shape.forearm_length) / 0.56
     lat = shape.side_sign
