@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from armtrack.calib.arm import recentred
+from armtrack.calib.arm import SUSPECT_DEPTH_MOVE_M, depth_move, recentred
 from armtrack.calib.arm_fit import (
     ArmFit,
     ArmFitOptions,
@@ -174,3 +174,12 @@ def test_rounds_add_up_and_carry_over(camera: Camera, monkeypatch: pytest.Monkey
     carried = cal.applied(other)
     assert np.allclose(carried.camera.position, cal.setup.camera.position)
     assert carried.start is not None and np.allclose(carried.start.hand, np.array([0.2, -0.1, -0.5]) - found)
+
+
+def test_depth_move_is_along_the_line_of_sight(camera: Camera) -> None:
+    setup = Setup(camera, ArmShape(), StartPose(40))
+    ray = -camera.position / np.linalg.norm(camera.position)  # from the camera to the shoulder
+    side = np.cross(ray, [0.0, 0.0, 1.0])
+    assert depth_move(setup, 0.064 * ray) == pytest.approx(0.064)
+    assert depth_move(setup, -0.02 * ray + 0.05 * side) == pytest.approx(-0.02)
+    assert SUSPECT_DEPTH_MOVE_M == pytest.approx(0.05)

@@ -52,6 +52,7 @@ def test_calibrate_arm_moves_a_low_shoulder_up(
     across_after = np.linalg.norm(after - (after @ ray) * ray)
     assert across_before > 0.025 and across_after < 0.01, (across_before, across_after)
     assert abs(after @ ray) < 0.04, after @ ray
+    assert abs(summary["depth_move_m"]) < 0.05  # no warning of lengths off
     ((overlap_before, overlap_after),) = summary["agreement_per_round"]
     assert overlap_after > overlap_before
 

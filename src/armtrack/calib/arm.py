@@ -84,6 +84,20 @@ class ArmCalibration:
         return recentred(other, self.shoulder_world, self.setup.arm)
 
 
+#: A move of the shoulder along the line of sight beyond this (m) is more than a misplaced shoulder
+#: gives: on synthetic sequences, arm lengths stated 2 cm long moved it 6.4 cm, a shoulder 3 cm
+#: off 2 to 3 cm (README, "A setup measured a little wrong").
+SUSPECT_DEPTH_MOVE_M = 0.05
+
+
+def depth_move(setup: Setup, found_world: FloatArray) -> float:
+    """How far the shoulder moved from ``setup``'s to ``found_world`` along the camera's line of
+    sight to it, metres, positive away from the camera."""
+    ray = setup.arm.shoulder_world - setup.camera.position
+    ray = ray / np.linalg.norm(ray)
+    return float((np.asarray(found_world, dtype=float) - setup.arm.shoulder_world) @ ray)
+
+
 def recentred(setup: Setup, shoulder_world: FloatArray, arm: ArmShape) -> Setup:
     """``setup`` with ``arm``'s numbers and its world origin at ``shoulder_world`` (a point of
     ``setup``'s world frame): the camera and the start pose moved by minus that point, the

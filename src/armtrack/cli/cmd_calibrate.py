@@ -407,7 +407,7 @@ def run_pose(args: argparse.Namespace) -> int:
 def run_arm(args: argparse.Namespace) -> int:
     import json
 
-    from armtrack.calib.arm import ArmCalibrationOptions, calibrate_arm
+    from armtrack.calib.arm import SUSPECT_DEPTH_MOVE_M, ArmCalibrationOptions, calibrate_arm, depth_move
     from armtrack.io.video import FileSource
 
     if args.fps is not None and not args.fps > 0:
@@ -436,9 +436,11 @@ def run_arm(args: argparse.Namespace) -> int:
     new = replace(result.setup, path=None)
     save_setup(new, out)
     fit = result.fit
+    move = depth_move(setup, result.shoulder_world)
     summary = {
         "shoulder_shift_m": [float(v) for v in result.shoulder_world - setup.arm.shoulder_world],
         "shoulder_std_m": [float(v) for v in fit.shoulder_std_m],
+        "depth_move_m": move,
         "frames": result.frames,
         "tracked_share": result.tracked_share,
         "agreement_per_round": [list(pair) for pair in result.agreement],
@@ -458,6 +460,13 @@ def run_arm(args: argparse.Namespace) -> int:
     tracked = ", ".join(f"{100 * s:.0f} %" for s in result.tracked_share)
     print(f"outline and mask overlap (intersection over union), per round: {overlap}")
     print(f"clip tracked per round: {tracked}")
+    if abs(move) > SUSPECT_DEPTH_MOVE_M:
+        print(
+            f"warning: the shoulder moved {100 * move:+.1f} cm along the camera's line "
+            "of sight (+ away from it), more than a misplaced shoulder gives: check the arm's lengths and "
+            "diameters (section 1 of the README's user guide); lengths 2 cm long moved it 6 cm and made "
+            "tracking worse"
+        )
     print(f"wrote {out} (its world origin at the fitted shoulder)")
     return 0
 
