@@ -207,7 +207,7 @@ def limb_hulls(camera: Camera, arm: ArmShape, pose: ArmPose, points: int = 24) -
         (joints.elbow, joints.hand, arm.forearm_diameter[0] / 2.0, arm.forearm_diameter[1] / 2.0),
     )
     for start, end, r0, r1 in limbs:
-        e1, e2 = tangent_basis(_unit(end - start))
+        e1, e2 = tangent_basis(end - start)
         circle = ring[:, :1] * e1 + ring[:, 1:] * e2
         pts = np.concatenate([start + r0 * circle, end + r1 * circle])
         uv, front = camera.project(pts)
@@ -239,10 +239,6 @@ def blurred_silhouette(hulls: list[FloatArray], u: FloatArray, v: FloatArray, si
         lines = np.concatenate([normal, -np.einsum("ij,ij->i", a, normal)[:, None]], axis=1)
         nearest = np.minimum(nearest, (points @ lines.T).max(axis=1))
     return np.asarray(ndtr(-nearest / sigma_px), dtype=float)
-
-
-def _unit(v: FloatArray) -> FloatArray:
-    return np.asarray(v / np.linalg.norm(v), dtype=float)
 
 
 class _Level:
@@ -369,7 +365,8 @@ def fit_arm(
     i_len = i_diam + (2 if opts.fit_diameters else 0)
     n_global = i_len + (2 if opts.fit_lengths else 0)
     charts = [ArmChart.at(v.pose) for v in views]
-    body = body_mask([v.mask for v in views], opts.body_share)
+    masks = [v.mask for v in views]
+    body = body_mask(masks, opts.body_share)
     x = np.zeros(n_global + 4 * len(views))
 
     def unpack(xv: FloatArray) -> tuple[ArmShape, list[ArmPose]]:
@@ -391,7 +388,6 @@ def fit_arm(
         return np.concatenate(rows)
 
     shape0, poses0 = unpack(x)
-    masks = [v.mask for v in views]
     cov = np.full((n_global, n_global), np.nan)
     sol = None
     for factor in opts.levels:

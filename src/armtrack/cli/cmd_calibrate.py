@@ -409,6 +409,7 @@ def run_arm(args: argparse.Namespace) -> int:
 
     from armtrack.calib.arm import SUSPECT_DEPTH_MOVE_M, ArmCalibrationOptions, calibrate_arm, depth_move
     from armtrack.io.video import FileSource
+    from armtrack.tracking.run import check_frame_size
 
     if args.fps is not None and not args.fps > 0:
         raise UserError(f"--fps must be positive, got {args.fps}")
@@ -419,16 +420,12 @@ def run_arm(args: argparse.Namespace) -> int:
     out = _check_out(args.out)
     setup = load_setup(args.setup)
     source = Path(args.source)
-    with FileSource(source, fps=args.fps or setup.camera.fps) as probe:
-        if (probe.width, probe.height) != (setup.camera.width, setup.camera.height):
-            raise UserError(
-                f"{source}: frames of {probe.width}x{probe.height}, the setup's camera is "
-                f"{setup.camera.width}x{setup.camera.height}"
-            )
+    camera = setup.camera
 
     def frames():  # type: ignore[no-untyped-def]
-        with FileSource(source, fps=args.fps or setup.camera.fps) as clip:
+        with FileSource(source, fps=args.fps or camera.fps) as clip:
             for frame in clip:
+                check_frame_size(frame.image, camera.width, camera.height, what=f"{source}: the frames")
                 yield frame.image, frame.time_s, frame.index
 
     options = ArmCalibrationOptions(views=args.views, rounds=args.rounds)
