@@ -17,6 +17,7 @@ from armtrack.calib.arm_fit import (
     blurred_silhouette,
     body_mask,
     fit_arm,
+    grouped_jacobian,
     limb_hulls,
 )
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
@@ -111,6 +112,36 @@ def test_fit_finds_the_shoulder_from_model_silhouettes(camera: Camera) -> None:
     for p, q in zip(fit.poses, poses, strict=True):
         hand_fit = joint_positions(fit.arm, p).hand
         assert np.linalg.norm(hand_fit - joint_positions(truth, q).hand) < 0.01
+
+
+def test_grouped_jacobian_is_the_dense_one() -> None:
+    # two shared numbers, three views of four numbers each (three, five and two rows), then two
+    # rows of a prior on the shared numbers: the grouped differences (12 evaluations) must give
+    # what one column at a time does (36), zeros included
+    rng = np.random.default_rng(3)
+    n_global, per_view, rows = 2, 4, (3, 5, 2)
+    mixes = [rng.normal(size=(r, n_global + per_view)) for r in rows]
+    offsets = np.concatenate([[0], np.cumsum(rows)]).astype(np.int64)
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        parts = [
+            np.sin(
+                m @ np.concatenate([x[:n_global], x[n_global + per_view * k : n_global + per_view * (k + 1)]])
+            )
+            for k, m in enumerate(mixes)
+        ]
+        return np.concatenate([*parts, 2.0 * x[:n_global] ** 2])
+
+    x = rng.normal(size=n_global + per_view * len(rows))
+    step = 1e-4
+    dense = np.stack(
+        [(residuals(x + step * e) - residuals(x - step * e)) / (2 * step) for e in np.eye(len(x))], axis=1
+    )
+    grouped = grouped_jacobian(residuals, x, n_global, offsets, step=step, per_view=per_view)
+    assert grouped.shape == dense.shape == (sum(rows) + n_global, len(x))
+    np.testing.assert_allclose(grouped, dense, rtol=0, atol=1e-12)
+    assert np.abs(dense[:3, n_global + per_view :]).max() == 0.0  # view 0 ignores the others' numbers
+    assert np.abs(grouped[:3, n_global : n_global + per_view]).min() > 0.0  # but not its own
 
 
 def test_fit_refuses_too_few_views(camera: Camera) -> None:

@@ -31,7 +31,7 @@ default, nor offered by ``armtrack calibrate arm``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import cv2
@@ -328,6 +328,41 @@ def _reduced(mask: U8Array, factor: int) -> NDArray[np.float32]:
     return np.asarray(cv2.resize(padded, size, interpolation=cv2.INTER_AREA), dtype=np.float32)
 
 
+def grouped_jacobian(
+    residuals: Callable[[FloatArray], FloatArray],
+    x: FloatArray,
+    n_global: int,
+    offsets: NDArray[np.int64],
+    *,
+    step: float,
+    per_view: int = 4,
+) -> FloatArray:
+    """Central differences of ``residuals`` at ``x`` for a fit whose first ``n_global`` numbers
+    are shared by all views and whose every view then has ``per_view`` numbers of its own, its
+    residuals being rows ``offsets[k]:offsets[k + 1]`` (any rows after ``offsets[-1]`` depend on
+    the shared numbers alone): the shared numbers one at a time, then each of a view's numbers
+    for all views at once, since a view's residuals depend on its own numbers only. That takes
+    ``2 * (n_global + per_view)`` evaluations, not ``2 * len(x)``.
+    """
+    n_views = len(offsets) - 1
+
+    def difference(along: NDArray[np.bool_]) -> FloatArray:
+        d = np.where(along, step, 0.0)
+        return np.asarray((residuals(x + d) - residuals(x - d)) / (2 * step))
+
+    index = np.arange(len(x))
+    shared = [difference(index == j) for j in range(n_global)]
+    own = [difference((index >= n_global) & ((index - n_global) % per_view == a)) for a in range(per_view)]
+    jac = np.zeros((len((shared + own)[0]), len(x)))
+    for j, col in enumerate(shared):
+        jac[:, j] = col
+    for a, col in enumerate(own):
+        for k in range(n_views):
+            lo, hi = int(offsets[k]), int(offsets[k + 1])
+            jac[lo:hi, n_global + per_view * k + a] = col[lo:hi]
+    return jac
+
+
 def fit_arm(
     camera: Camera, arm: ArmShape, views: Sequence[PoseView], options: ArmFitOptions | None = None
 ) -> ArmFit:
@@ -406,24 +441,12 @@ def fit_arm(
             return np.concatenate([*parts, prior_rows(xv)])
 
         def jacobian(
-            xv: FloatArray, level: _Level = level, w_px: float = w_px, offsets: NDArray[np.int64] = offsets
+            xv: FloatArray,
+            residuals: Callable[[FloatArray], FloatArray] = residuals,
+            offsets: NDArray[np.int64] = offsets,
         ) -> FloatArray:
-            n_res = int(offsets[-1]) + len(prior_rows(xv))
-            jac = np.zeros((n_res, len(xv)))
-            step = 0.25  # a quarter of a centimetre or centiradian: about a full-size pixel
-            for j in range(n_global):
-                d = np.zeros_like(xv)
-                d[j] = step
-                jac[:, j] = (residuals(xv + d) - residuals(xv - d)) / (2 * step)
-            # each view's residuals depend on its own angles only: one angle of all views at once
-            for a in range(4):
-                d = np.zeros_like(xv)
-                d[n_global + a :: 4] = step
-                diff = (residuals(xv + d) - residuals(xv - d)) / (2 * step)
-                for k in range(len(views)):
-                    lo, hi = int(offsets[k]), int(offsets[k + 1])
-                    jac[lo:hi, n_global + 4 * k + a] = diff[lo:hi]
-            return jac
+            # a quarter of a centimetre or centiradian: about a full-size pixel
+            return grouped_jacobian(residuals, xv, n_global, offsets, step=0.25)
 
         sol = least_squares(
             residuals,
