@@ -11,7 +11,7 @@ import pytest
 from armtrack.io.setup import load_setup
 from armtrack.io.track_csv import read_table
 from armtrack.synth.primitives import Ellipsoid, RoundCone, Sphere
-from armtrack.synth.sequence import SynthOptions, make_sequence, write_sequence
+from armtrack.synth.sequence import SynthOptions, make_sequence, rendered_in_parallel, write_sequence
 
 SMALL = dict(width=160, height=120, background_frames=3, hold_s=0.2, seconds=1.0)
 
@@ -103,6 +103,16 @@ def test_same_seed_same_pixels_and_noise_has_the_requested_size() -> None:
     quiet = make_sequence(SynthOptions(seed=7, flicker=0.0, **SMALL))
     d = quiet.render(0).astype(float) - quiet.render(1).astype(float)
     assert 2.5 < d.std() < 3.2
+
+
+def test_frames_rendered_in_parallel_are_those_rendered_in_order() -> None:
+    # two worker processes, at most 3 frames ahead: every frame, in order, the same pixels
+    opts = SynthOptions(seconds=0.2, width=160, height=120, background_frames=2)
+    seq = make_sequence(opts)
+    frames = list(rendered_in_parallel(opts, 2, ahead=3))
+    assert len(frames) == len(seq) > 3
+    for i, frame in enumerate(frames):
+        assert np.array_equal(frame, seq.render(i)), i
 
 
 def test_motion_blur_and_jpeg_options_change_the_frames() -> None:

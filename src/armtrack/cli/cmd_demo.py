@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Iterator
@@ -90,7 +91,7 @@ def _read_frames(folder: Path, n: int) -> Iterator[NDArray[np.uint8]]:
 def run(args: argparse.Namespace) -> int:
     from armtrack.eval.bench import score_track, track_sequence
     from armtrack.eval.report import format_table
-    from armtrack.synth.sequence import SynthOptions, make_sequence, write_sequence
+    from armtrack.synth.sequence import SynthOptions, make_sequence, rendered_in_parallel, write_sequence
 
     if args.plots and args.out is None:
         raise UserError("demo: --plots writes into DIR/plots; give --out DIR")
@@ -116,11 +117,16 @@ def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     seq = make_sequence(synth)
     show = not args.no_progress and sys.stderr.isatty()
-    images = None
+    renderers = 0
     if args.out is not None:
         # Render once: write the folder, then track its lossless PNG frames.
         write_sequence(seq, args.out, progress=show)
         images = _read_frames(Path(args.out) / "frames", len(seq))
+    else:
+        # Rendering is most of the demo's time: other processes render ahead on every core while
+        # this one tracks (and, on a first run, compiles the tracker's kernels meanwhile).
+        renderers = os.cpu_count() or 1
+        images = rendered_in_parallel(synth, renderers)
     bar: Any = None
     if show:
         from tqdm import tqdm
@@ -170,9 +176,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"armtrack demo: {what}")
     print(format_table(ev, track_path=None if args.out is None else Path(args.out) / "track.csv"))
     print(
-        f"tracker: {fps:.0f} frames/s over {n_tracked} frames (whole per-frame path, this process; "
-        f"`armtrack bench` times it on one core); {'reading' if args.out else 'rendering'} "
-        f"{track.render_s:.1f} s; whole run {wall_s:.1f} s"
+        f"tracker: {fps:.0f} frames/s over {n_tracked} frames (whole per-frame path, this process"
+        f"{f' beside {renderers} rendering' if renderers else ''}; `armtrack bench` times it on one "
+        f"core); {'reading' if args.out else 'waiting for frames'} {track.render_s:.1f} s; "
+        f"whole run {wall_s:.1f} s"
     )
     if args.out is not None:
         print(f"wrote {args.out} (sequence folder and track.csv)")

@@ -307,6 +307,46 @@ def make_sequence(opts: SynthOptions) -> Sequence:
     return Sequence(opts)
 
 
+#: The sequence a rendering worker process renders from (``rendered_in_parallel``).
+_worker_sequence: Sequence | None = None
+
+
+def _start_worker(opts: SynthOptions) -> None:
+    global _worker_sequence
+    _worker_sequence = Sequence(opts)
+
+
+def _render_in_worker(i: int) -> NDArray[np.uint8]:
+    assert _worker_sequence is not None, "started by _start_worker"
+    return _worker_sequence.render(i)
+
+
+def rendered_in_parallel(opts: SynthOptions, workers: int, *, ahead: int = 32) -> Iterator[NDArray[np.uint8]]:
+    """The frames of the sequence ``opts`` describe, in order, rendered by ``workers`` processes
+    (each frame's pixels depend on its index alone, so they are those of :meth:`Sequence.render`),
+    at most ``ahead`` frames ahead of the consumer, so that memory stays bounded while it is busy
+    (the tracker compiling its kernels on a first run). Spawned, not forked: the caller may hold
+    threads (OpenCV's, numba's)."""
+    from collections import deque
+    from concurrent.futures import Future, ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    n = len(Sequence(opts))
+    with ProcessPoolExecutor(
+        max_workers=max(int(workers), 1),
+        mp_context=get_context("spawn"),
+        initializer=_start_worker,
+        initargs=(opts,),
+    ) as pool:
+        pending: deque[Future[NDArray[np.uint8]]] = deque()
+        for i in range(n):
+            pending.append(pool.submit(_render_in_worker, i))
+            if len(pending) >= ahead:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+
+
 def write_sequence(
     seq: Sequence, out_dir: str | Path, *, video: bool = True, frames: bool = True, progress: bool = True
 ) -> Path:
