@@ -123,9 +123,11 @@ def run(args: argparse.Namespace) -> int:
         write_sequence(seq, args.out, progress=show)
         images = _read_frames(Path(args.out) / "frames", len(seq))
     else:
-        # Rendering is most of the demo's time: other processes render ahead on every core while
-        # this one tracks (and, on a first run, compiles the tracker's kernels meanwhile).
-        renderers = os.cpu_count() or 1
+        # Rendering is most of the demo's time: other processes render ahead, one per core this
+        # process may use (at most 4; more would mostly cost their start), while this one tracks
+        # (and, on a first run, compiles the tracker's kernels meanwhile).
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        renderers = min(cores or 1, 4)
         images = rendered_in_parallel(synth, renderers)
     bar: Any = None
     if show:
