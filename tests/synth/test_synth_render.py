@@ -109,7 +109,7 @@ def test_frames_rendered_in_parallel_are_those_rendered_in_order() -> None:
     # two worker processes, at most 3 frames ahead: every frame, in order, the same pixels
     opts = SynthOptions(seconds=0.2, width=160, height=120, background_frames=2)
     seq = make_sequence(opts)
-    frames = list(rendered_in_parallel(opts, 2, ahead=3))
+    frames = list(rendered_in_parallel(seq, 2, ahead=3))
     assert len(frames) == len(seq) > 3
     for i, frame in enumerate(frames):
         assert np.array_equal(frame, seq.render(i)), i

@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         # (and, on a first run, compiles the tracker's kernels meanwhile).
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
         renderers = min(cores or 1, 4)
-        images = rendered_in_parallel(synth, renderers)
+        images = rendered_in_parallel(seq, renderers)
     bar: Any = None
     if show:
         from tqdm import tqdm

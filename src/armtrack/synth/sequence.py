@@ -321,9 +321,10 @@ def _render_in_worker(i: int) -> NDArray[np.uint8]:
     return _worker_sequence.render(i)
 
 
-def rendered_in_parallel(opts: SynthOptions, workers: int, *, ahead: int = 32) -> Iterator[NDArray[np.uint8]]:
-    """The frames of the sequence ``opts`` describe, in order, rendered by ``workers`` processes
-    (each frame's pixels depend on its index alone, so they are those of :meth:`Sequence.render`),
+def rendered_in_parallel(seq: Sequence, workers: int, *, ahead: int = 32) -> Iterator[NDArray[np.uint8]]:
+    """The frames of ``seq``, in order, rendered by ``workers`` processes, each from a sequence of
+    the same options (each frame's pixels depend on them and its index alone, so they are those of
+    :meth:`Sequence.render`),
     at most ``ahead`` frames ahead of the consumer, so that memory stays bounded while it is busy
     (the tracker compiling its kernels on a first run). Spawned, not forked: the caller may hold
     threads (OpenCV's, numba's)."""
@@ -331,15 +332,14 @@ def rendered_in_parallel(opts: SynthOptions, workers: int, *, ahead: int = 32) -
     from concurrent.futures import Future, ProcessPoolExecutor
     from multiprocessing import get_context
 
-    n = len(Sequence(opts))
     with ProcessPoolExecutor(
         max_workers=max(int(workers), 1),
         mp_context=get_context("spawn"),
         initializer=_start_worker,
-        initargs=(opts,),
+        initargs=(seq.opts,),
     ) as pool:
         pending: deque[Future[NDArray[np.uint8]]] = deque()
-        for i in range(n):
+        for i in range(len(seq)):
             pending.append(pool.submit(_render_in_worker, i))
             if len(pending) >= ahead:
                 yield pending.popleft().result()
