@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from devset import sequences, tracker_options
 
-from armtrack.calib.arm import ArmCalibration, calibrate_arm
+from armtrack.calib.arm import ArmCalibration, calibrate_arm, depth_move
 from armtrack.eval.bench import limit_threads, score_track, track_sequence
 from armtrack.eval.setup_error import SetupError, misstate
 from armtrack.synth.sequence import SynthOptions, make_sequence
@@ -86,9 +86,8 @@ def calibrate(job: tuple[str, dict[str, Any]]) -> tuple[str, ArmCalibration, lis
     found = cal.setup.arm.shoulder_world - cal.setup.camera.position
     truth = seq.setup.arm.shoulder_world - seq.setup.camera.position
     off = found - truth
-    ray = truth / np.linalg.norm(truth)
-    along = float(off @ ray)
-    across = float(np.linalg.norm(off - along * ray))
+    along = depth_move(seq.setup, seq.setup.arm.shoulder_world + off)
+    across = float(np.linalg.norm(off - along * truth / np.linalg.norm(truth)))
     return label, cal, [100 * float(v) for v in (*off, along, across)]
 
 
