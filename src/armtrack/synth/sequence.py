@@ -313,6 +313,7 @@ _worker_sequence: Sequence | None = None
 
 def _start_worker(opts: SynthOptions) -> None:
     global _worker_sequence
+    cv2.setNumThreads(1)  # one process per core already, as in eval.sweep's workers
     _worker_sequence = Sequence(opts)
 
 
