@@ -9,11 +9,19 @@ import argparse
 import numpy as np
 
 from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
-from armtrack.geometry.arm import joint_positions, pose_from_positions
+from armtrack.estimation.dynamics import N_ANGLES
+from armtrack.estimation.filter import Gaussian
+from armtrack.geometry.arm import (
+    ArmChart,
+    angles_from_pose,
+    joint_positions,
+    pose_from_angles,
+    pose_from_positions,
+)
 from armtrack.synth.sequence import SynthOptions, make_sequence
 from armtrack.tracking.acquire import mirror_poses
 from armtrack.tracking.result import FrameResult
-from armtrack.tracking.tracker import Tracker, TrackerOptions
+from armtrack.tracking.tracker import Tracker, TrackerOptions, _branch_depths, _jumped_limbs
 
 
 def _track_from_mirror(options: TrackerOptions) -> list[tuple[FrameResult, float]]:
@@ -76,3 +84,91 @@ def test_the_command_line_sets_the_check() -> None:
     assert tracker_options_from_args(parser.parse_args([])).mirror_every is None
     assert tracker_options_from_args(parser.parse_args(["--mirror-check", "8"])).mirror_every == 8
     assert tracker_options_from_args(parser.parse_args(["--mirror-check", "0"])).mirror_every is None
+    assert tracker_options_from_args(parser.parse_args([])).jump_check_m == TrackerOptions().jump_check_m
+    assert tracker_options_from_args(parser.parse_args(["--no-jump-check"])).jump_check_m is None
+
+
+def _track_through_a_jump(options: TrackerOptions, jump_at: int = 88) -> list[tuple[FrameResult, float]]:
+    """Results and hand errors over 6 frames of the same reach, tracked from the true pose at
+    frame 85, where on frame ``jump_at`` the update itself is made to end on the mirror image in
+    depth with both limbs tilted the other way (0.33 m off), as a fast arm's pyramid walk
+    sometimes ends on another branch."""
+    seq = make_sequence(SynthOptions(motion="reach", seconds=3.0, speed=1.0 / 3.0, seed=1))
+    tracker = Tracker(seq.setup, options)
+    for i in range(seq.setup.background_frames + 1):
+        tracker.process(seq.render(i), i / 30.0, i)
+    start = 85
+    tracker.start_at(seq.truth.elbow[start], seq.truth.hand[start])
+    camera, arm = seq.setup.camera, seq.setup.arm
+    update = tracker._iterate
+    frame = [start]
+
+    def jumping(
+        chart: ArmChart, prior: Gaussian, geom: object, levels: object, end_on: object = None
+    ) -> tuple:
+        post, meas, geom_last, t_meas = update(chart, prior, geom, levels, end_on)  # type: ignore[arg-type]
+        if frame[0] == jump_at and geom is not None and post is not None:  # the frame's own update
+            pose = pose_from_angles(chart, post.mean[:N_ANGLES])[0]
+            depths = np.array(_branch_depths(camera, joint_positions(arm, pose)))
+            (mirror,) = [
+                m
+                for m in mirror_poses(camera, arm, pose)
+                if np.all(np.array(_branch_depths(camera, joint_positions(arm, m))) * depths < 0)
+            ]
+            mean = post.mean.copy()
+            mean[:N_ANGLES] = angles_from_pose(chart, mirror)
+            post = Gaussian(mean, post.cov)
+        return post, meas, geom_last, t_meas
+
+    tracker._iterate = jumping  # type: ignore[method-assign]
+    out = []
+    for i in range(start, start + 6):
+        frame[0] = i
+        r = tracker.process(seq.render(i), i / 30.0, i)
+        error = (
+            float("inf") if r.hand_world is None else float(np.linalg.norm(r.hand_world - seq.truth.hand[i]))
+        )
+        out.append((r, error))
+    return out
+
+
+def test_a_jump_of_the_update_to_the_mirror_image_is_taken_back_on_that_frame() -> None:
+    assert TrackerOptions().jump_check_m is not None  # on by default
+    results = _track_through_a_jump(TrackerOptions())
+    assert all(e < 0.05 and r.reason == "" for r, e in results[:3])
+    # both limbs taken across to the other branch: the mirror image on the predicted branches is
+    # refined beside the estimate, and taken back on that frame, as it explains clearly more
+    assert results[3][0].reason.startswith("took the mirror image") and "mirror" in results[3][0].stage_ms
+    assert all(e < 0.05 for _, e in results[3:])
+    # without the check the jump stays: the mirror image explains the image as well as the truth
+    results = _track_through_a_jump(TrackerOptions(jump_check_m=None))
+    assert all(e > 0.3 for _, e in results[3:])
+
+
+def test_the_branch_depths_change_sign_with_the_mirror_images() -> None:
+    seq = make_sequence(SynthOptions(motion="reach", seconds=1.0, seed=1))
+    camera, arm = seq.setup.camera, seq.setup.arm
+    truth = joint_positions(arm, pose_from_positions(arm, seq.truth.elbow[-1], seq.truth.hand[-1]))
+    upper, fore = _branch_depths(camera, truth)
+    assert min(abs(upper), abs(fore)) > 0.05
+    mirrors = [
+        joint_positions(arm, m)
+        for m in mirror_poses(camera, arm, pose_from_positions(arm, truth.elbow, truth.hand))
+    ]
+    depths = [_branch_depths(camera, m) for m in mirrors]
+    # the four poses with the same joint images: each limb on either branch, as far from its
+    # branch point (the upper arm's depth is the elbow's, so the same whichever way the forearm goes)
+    assert sorted((np.sign(u), np.sign(f)) for u, f in depths) == sorted(
+        (su * np.sign(upper), sf * np.sign(fore)) for su in (1, -1) for sf in (1, -1)
+    )
+    for u, _ in depths:
+        assert abs(abs(u) - abs(upper)) < 1e-9
+    # the depth is the elbow's from the midpoint of the two elbows on its ray, where they meet
+    far = next(m for m in mirrors if float(np.linalg.norm(m.elbow - truth.elbow)) > 0.05)
+    ray = (truth.elbow - camera.position) / np.linalg.norm(truth.elbow - camera.position)
+    assert abs(float((truth.elbow - (truth.elbow + far.elbow) / 2) @ ray) - upper) < 1e-6
+    # the update taking a limb across is a jump of that limb, signed as predicted; none otherwise
+    for m, (u, f) in zip(mirrors, depths, strict=True):
+        expected = {k: float(np.sign(d)) for k, (d, d_m) in enumerate(((upper, u), (fore, f))) if d * d_m < 0}
+        assert _jumped_limbs(camera, truth, m, 0.01) == expected
+        assert _jumped_limbs(camera, truth, m, 1.0) == {}

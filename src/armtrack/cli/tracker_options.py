@@ -70,6 +70,12 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         help="every N frames, try the estimate's mirror images in depth and take one that explains clearly "
         "more of the image (0 = off; 8 was measured: a few points more frames tracked, about 1.5 ms a frame)",
     )
+    g.add_argument(
+        "--no-jump-check",
+        action="store_true",
+        help="where a frame's update takes a limb across to its other branch in depth, do not refine the "
+        "predicted branch's mirror images beside it (the check runs on about 1 frame in 75 at natural speed)",
+    )
 
 
 def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
@@ -108,4 +114,5 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
         ),
         levels=levels,
         mirror_every=args.mirror_check or None,
+        jump_check_m=None if args.no_jump_check else _DEFAULT.jump_check_m,
     )

@@ -202,6 +202,14 @@ class TrackerOptions:
     mirror_margin: float = 4.0
     #: A mirror image taken moves as the estimate did, mirrored (False: from rest).
     mirror_velocity: bool = True
+    #: Where a frame's update has taken a limb across to its other branch in depth (its far end
+    #: at least this far, metres, from the branch point, where the limb lies square to its camera
+    #: ray, both where the prediction put it and where the update did: :func:`_branch_depths`),
+    #: the estimate's mirror images on the predicted branch are refined beside it as in the mirror
+    #: check, and one that explains more than ``jump_margin`` contour points more replaces it
+    #: (None: never).
+    jump_check_m: float | None = 0.01
+    jump_margin: float = 0.0
 
 
 @dataclass
@@ -613,7 +621,15 @@ class Tracker:
             redetected = _best_found([f for f in found or [] if f[0] >= floor], floor, opts.tie_points)
         self._since_mirror += 1
         mirrored = None
-        if redetected is None and opts.mirror_every is not None and self._since_mirror >= opts.mirror_every:
+        jumped = None
+        if redetected is None and opts.jump_check_m is not None and not first:
+            updated = joint_positions(self.setup.arm, pose_from_angles(chart, post.mean[:N_ANGLES])[0])
+            jumped = _jumped_limbs(self.camera, geom.joints, updated, opts.jump_check_m)
+        if redetected is None and jumped:
+            t5 = time.perf_counter()
+            mirrored = self._mirror_check(chart, post, levels, time_s, track, keep_branch=jumped)
+            stage_ms["mirror"] = (time.perf_counter() - t5) * 1e3
+        elif redetected is None and opts.mirror_every is not None and self._since_mirror >= opts.mirror_every:
             self._since_mirror = 0
             t5 = time.perf_counter()
             mirrored = self._mirror_check(chart, post, levels, time_s, track)
@@ -656,21 +672,44 @@ class Tracker:
         return self._result(frame, time_s, status, reason, chart, post, meas, stage_ms)
 
     def _mirror_check(
-        self, chart: ArmChart, post: Gaussian, levels: _Levels, time_s: float, track: _Track
+        self,
+        chart: ArmChart,
+        post: Gaussian,
+        levels: _Levels,
+        time_s: float,
+        track: _Track,
+        keep_branch: dict[int, float] | None = None,
     ) -> tuple[ArmChart, Gaussian, Measurements, float] | None:
         """The estimate's mirror image that explains clearly more of the image than the estimate,
         both refined from the same loose prior (the estimate's own fit is held by the filter's
-        tighter prior, so comparing with it would favour it); None where none does."""
+        tighter prior, so comparing with it would favour it); None where none does.
+
+        ``keep_branch`` (limb index to the sign of its far end's depth, as :func:`_branch_depths`
+        gives it) keeps only the mirror images on those branches, whatever their hand's distance,
+        and takes one that explains more than ``jump_margin`` points more."""
         opts = self.options
         arm = self.setup.arm
         pose, _, _ = pose_from_angles(chart, post.mean[:N_ANGLES])
         hand = joint_positions(arm, pose).hand
-        others = [
-            p
-            for p in mirror_poses(self.camera, arm, pose)
-            if float(np.linalg.norm(joint_positions(arm, p).hand - hand)) >= opts.mirror_min_m
-            and p.flexion_within(opts.max_elbow_flexion)
-        ]
+        if keep_branch is None:
+            margin = opts.mirror_margin
+            others = [
+                p
+                for p in mirror_poses(self.camera, arm, pose)
+                if float(np.linalg.norm(joint_positions(arm, p).hand - hand)) >= opts.mirror_min_m
+                and p.flexion_within(opts.max_elbow_flexion)
+            ]
+        else:
+            margin = opts.jump_margin
+            others = [
+                p
+                for p, depths in (
+                    (p, _branch_depths(self.camera, joint_positions(arm, p)))
+                    for p in mirror_poses(self.camera, arm, pose)
+                )
+                if p.flexion_within(opts.max_elbow_flexion)
+                and all(math.copysign(1.0, depths[limb]) == sign for limb, sign in keep_branch.items())
+            ]
         if not others:
             return None
         bias = post.mean[BIASES]
@@ -678,7 +717,7 @@ class Tracker:
         result = None
         if own is not None:
             own_points = own[3] * own[4]
-            floor = own_points + opts.mirror_margin
+            floor = own_points + margin
             # the pose a moment ahead and its mirror images, for the velocities carried over
             dt = 0.02
             ahead, _, _ = pose_from_angles(chart, post.mean[:N_ANGLES] + dt * post.mean[VELOCITIES])
@@ -1056,6 +1095,31 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     removing = LimbColours(np.zeros((BINS, BINS), np.float32))
     for k in (1, 2, 3):
         limb_masks(fg.ycc, fg.mask, [removing] * k)
+
+
+def _branch_depths(camera: Camera, joints: JointPositions) -> tuple[float, float]:
+    """Each limb's far end's depth along its camera ray, metres, from the ray's point nearest the
+    limb's near end (the upper arm's elbow from the shoulder, the hand tip from the elbow):
+    negative toward the camera, 0 where the limb lies square to its ray, where its two mirror
+    images in depth meet."""
+    out = []
+    for near, far in ((joints.shoulder, joints.elbow), (joints.elbow, joints.hand)):
+        ray = far - camera.position
+        out.append(float(ray @ (far - near)) / math.sqrt(float(ray @ ray)))
+    return out[0], out[1]
+
+
+def _jumped_limbs(
+    camera: Camera, predicted: JointPositions, updated: JointPositions, min_m: float
+) -> dict[int, float]:
+    """The limbs that the update took across to the other branch in depth, at least ``min_m``
+    from the branch point on either side, each with the sign of its depth as predicted."""
+    before, after = _branch_depths(camera, predicted), _branch_depths(camera, updated)
+    return {
+        limb: math.copysign(1.0, b)
+        for limb, (b, a) in enumerate(zip(before, after, strict=True))
+        if abs(b) >= min_m and abs(a) >= min_m and (a > 0) != (b > 0)
+    }
 
 
 def _mirrored_velocity(
