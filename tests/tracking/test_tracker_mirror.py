@@ -5,6 +5,7 @@ the image (``TrackerOptions.mirror_every``, off by default; ``--mirror-check N``
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 
 import numpy as np
 
@@ -18,7 +19,7 @@ from armtrack.geometry.arm import (
     pose_from_angles,
     pose_from_positions,
 )
-from armtrack.synth.sequence import SynthOptions, make_sequence
+from armtrack.synth.sequence import Sequence, SynthOptions, make_sequence
 from armtrack.tracking.acquire import mirror_poses
 from armtrack.tracking.result import FrameResult
 from armtrack.tracking.tracker import Tracker, TrackerOptions, _branch_depths, _jumped_limbs
@@ -42,8 +43,18 @@ def _track_from_mirror(options: TrackerOptions) -> list[tuple[FrameResult, float
     elbow_mirrored = [j for j in mirrors if float(np.linalg.norm(j.elbow - truth.elbow[start])) > 0.1]
     far = min(elbow_mirrored, key=lambda j: float(np.linalg.norm(j.hand - truth.hand[start])))
     tracker.start_at(far.elbow, far.hand)
+    return _tracked(tracker, seq, range(start, start + 10))
+
+
+def _tracked(
+    tracker: Tracker, seq: Sequence, frames: range, before: Callable[[int], None] | None = None
+) -> list[tuple[FrameResult, float]]:
+    """Each frame's result and hand error (inf without an estimate); ``before(i)`` is called
+    before frame ``i`` is tracked."""
     out = []
-    for i in range(start, start + 10):
+    for i in frames:
+        if before is not None:
+            before(i)
         r = tracker.process(seq.render(i), i / 30.0, i)
         error = (
             float("inf") if r.hand_world is None else float(np.linalg.norm(r.hand_world - seq.truth.hand[i]))
@@ -121,15 +132,7 @@ def _track_through_a_jump(options: TrackerOptions, jump_at: int = 88) -> list[tu
         return post, meas, geom_last, t_meas
 
     tracker._iterate = jumping  # type: ignore[method-assign]
-    out = []
-    for i in range(start, start + 6):
-        frame[0] = i
-        r = tracker.process(seq.render(i), i / 30.0, i)
-        error = (
-            float("inf") if r.hand_world is None else float(np.linalg.norm(r.hand_world - seq.truth.hand[i]))
-        )
-        out.append((r, error))
-    return out
+    return _tracked(tracker, seq, range(start, start + 6), before=lambda i: frame.__setitem__(0, i))
 
 
 def test_a_jump_of_the_update_to_the_mirror_image_is_taken_back_on_that_frame() -> None:
