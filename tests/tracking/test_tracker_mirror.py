@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -14,6 +15,7 @@ from armtrack.estimation.dynamics import N_ANGLES
 from armtrack.estimation.filter import Gaussian
 from armtrack.geometry.arm import (
     ArmChart,
+    ArmPose,
     angles_from_pose,
     joint_positions,
     pose_from_angles,
@@ -99,11 +101,14 @@ def test_the_command_line_sets_the_check() -> None:
     assert tracker_options_from_args(parser.parse_args(["--no-jump-check"])).jump_check_m is None
 
 
-def _track_through_a_jump(options: TrackerOptions, jump_at: int = 88) -> list[tuple[FrameResult, float]]:
+def _track_through_a_jump(
+    options: TrackerOptions, jump_at: int = 88, refined: list[tuple[float, float]] | None = None
+) -> list[tuple[FrameResult, float]]:
     """Results and hand errors over 6 frames of the same reach, tracked from the true pose at
     frame 85, where on frame ``jump_at`` the update itself is made to end on the mirror image in
     depth with both limbs tilted the other way (0.33 m off), as a fast arm's pyramid walk
-    sometimes ends on another branch."""
+    sometimes ends on another branch. ``refined`` collects the branches (the signs of the limbs'
+    depths) of the poses refined on that frame."""
     seq = make_sequence(SynthOptions(motion="reach", seconds=3.0, speed=1.0 / 3.0, seed=1))
     tracker = Tracker(seq.setup, options)
     for i in range(seq.setup.background_frames + 1):
@@ -131,13 +136,26 @@ def _track_through_a_jump(options: TrackerOptions, jump_at: int = 88) -> list[tu
             post = Gaussian(mean, post.cov)
         return post, meas, geom_last, t_meas
 
+    refine = tracker._refine
+
+    def recording(pose: ArmPose, *args: Any, **kwargs: Any) -> Any:
+        if refined is not None and frame[0] == jump_at:
+            upper, fore = _branch_depths(camera, joint_positions(arm, pose))
+            refined.append((float(np.sign(upper)), float(np.sign(fore))))
+        return refine(pose, *args, **kwargs)
+
     tracker._iterate = jumping  # type: ignore[method-assign]
+    tracker._refine = recording  # type: ignore[method-assign]
     return _tracked(tracker, seq, range(start, start + 6), before=lambda i: frame.__setitem__(0, i))
 
 
 def test_a_jump_of_the_update_to_the_mirror_image_is_taken_back_on_that_frame() -> None:
     assert TrackerOptions().jump_check_m is not None  # on by default
-    results = _track_through_a_jump(TrackerOptions())
+    refined: list[tuple[float, float]] = []
+    results = _track_through_a_jump(TrackerOptions(), refined=refined)
+    # refined on that frame: the estimate, and of its mirror images only the one with both limbs
+    # back on their predicted branches (not those with one limb flipped)
+    assert len(refined) == 2 and refined[1] == (-refined[0][0], -refined[0][1])
     assert all(e < 0.05 and r.reason == "" for r, e in results[:3])
     # both limbs taken across to the other branch: the mirror image on the predicted branches is
     # refined beside the estimate, and taken back on that frame, as it explains clearly more

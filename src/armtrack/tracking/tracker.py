@@ -207,7 +207,8 @@ class TrackerOptions:
     #: ray, both where the prediction put it and where the update did: :func:`_branch_depths`),
     #: the estimate's mirror images on the predicted branch are refined beside it as in the mirror
     #: check, and one that explains more than ``jump_margin`` contour points more replaces it
-    #: (None: never).
+    #: (None: never). "The update" includes a re-anchor to a found hand tip on that frame; only
+    #: the limbs that jumped are held to their predicted branch, the other may take either.
     jump_check_m: float | None = 0.01
     jump_margin: float = 0.0
 
