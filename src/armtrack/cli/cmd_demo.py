@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from collections.abc import Iterator
@@ -89,7 +88,7 @@ def _read_frames(folder: Path, n: int) -> Iterator[NDArray[np.uint8]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from armtrack.eval.bench import score_track, track_sequence
+    from armtrack.eval.bench import score_track, track_sequence, usable_cores
     from armtrack.eval.report import format_table
     from armtrack.synth.sequence import SynthOptions, make_sequence, rendered_in_parallel, write_sequence
 
@@ -126,8 +125,7 @@ def run(args: argparse.Namespace) -> int:
         # Rendering is most of the demo's time: other processes render ahead, one per core this
         # process may use (at most 4; more would mostly cost their start), while this one tracks
         # (and, on a first run, compiles the tracker's kernels meanwhile).
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-        renderers = min(cores or 1, 4)
+        renderers = min(usable_cores() or 1, 4)
         images = rendered_in_parallel(seq, renderers)
     bar: Any = None
     if show:

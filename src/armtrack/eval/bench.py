@@ -302,17 +302,21 @@ class BenchResult:
         return cls(**values)
 
 
+def usable_cores() -> int:
+    """How many CPUs this process may run on (its affinity where the OS has one), 0 if unknown."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 0
+
+
 def machine_info() -> dict[str, Any]:
     """CPU count and the versions that matter for speed."""
     import cv2
 
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        usable = os.cpu_count() or 0
     return {
         "cpu_count": os.cpu_count(),
-        "cpus_usable": usable,
+        "cpus_usable": usable_cores(),
         "cpu": platform.processor() or platform.machine(),
         "python": platform.python_version(),
         "numpy": np.__version__,

@@ -692,25 +692,19 @@ class Tracker:
         arm = self.setup.arm
         pose, _, _ = pose_from_angles(chart, post.mean[:N_ANGLES])
         hand = joint_positions(arm, pose).hand
-        if keep_branch is None:
-            margin = opts.mirror_margin
-            others = [
-                p
-                for p in mirror_poses(self.camera, arm, pose)
-                if float(np.linalg.norm(joint_positions(arm, p).hand - hand)) >= opts.mirror_min_m
-                and p.flexion_within(opts.max_elbow_flexion)
-            ]
-        else:
-            margin = opts.jump_margin
-            others = [
-                p
-                for p, depths in (
-                    (p, _branch_depths(self.camera, joint_positions(arm, p)))
-                    for p in mirror_poses(self.camera, arm, pose)
-                )
-                if p.flexion_within(opts.max_elbow_flexion)
-                and all(math.copysign(1.0, depths[limb]) == sign for limb, sign in keep_branch.items())
-            ]
+        margin = opts.mirror_margin if keep_branch is None else opts.jump_margin
+
+        def wanted(joints: JointPositions) -> bool:
+            if keep_branch is None:
+                return float(np.linalg.norm(joints.hand - hand)) >= opts.mirror_min_m
+            depths = _branch_depths(self.camera, joints)
+            return all(math.copysign(1.0, depths[limb]) == sign for limb, sign in keep_branch.items())
+
+        others = [
+            p
+            for p in mirror_poses(self.camera, arm, pose)
+            if p.flexion_within(opts.max_elbow_flexion) and wanted(joint_positions(arm, p))
+        ]
         if not others:
             return None
         bias = post.mean[BIASES]
