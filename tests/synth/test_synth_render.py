@@ -11,6 +11,7 @@ import pytest
 from armtrack.io.setup import load_setup
 from armtrack.io.track_csv import read_table
 from armtrack.synth.primitives import Ellipsoid, RoundCone, Sphere
+from armtrack.synth.scene import SKIN, Look, drawn_look
 from armtrack.synth.sequence import SynthOptions, make_sequence, rendered_in_parallel, write_sequence
 
 SMALL = dict(width=160, height=120, background_frames=3, hold_s=0.2, seconds=1.0)
@@ -225,3 +226,27 @@ def test_long_sleeves_cover_the_forearm_but_not_the_hand() -> None:
         assert (b > r + 20) if sleeve else (r > b + 20)  # the sleeve is the shirt's blue
         b, _, r = img[yh, xh]
         assert r > b + 20  # the hand stays bare
+
+
+def test_a_drawn_look_recolours_the_person_and_the_room_and_the_default_is_the_old_scene() -> None:
+    assert drawn_look(0) == Look()
+    assert drawn_look(3) == drawn_look(3) and drawn_look(3) != drawn_look(4)
+    for seed in range(1, 30):
+        look = drawn_look(seed)
+        colours = np.array([*look.albedo_bgr, look.back_wall, look.side_wall, look.floor])
+        assert colours.shape == (9, 3) and colours.min() >= 0.0 and colours.max() <= 1.0
+        assert 0.0 < look.lighting.ambient < 1.0 and look.lighting.diffuse > 0.3
+    opts = dict(motion="reach", seed=0, noise=0.0, flicker=0.0, **SMALL)
+    default, again, other = (make_sequence(SynthOptions(look=k, **opts)) for k in (0, 0, 5))
+    assert np.array_equal(default.render(0), again.render(0))
+    # the empty room is another colour
+    assert np.abs(default.render(0).astype(int) - other.render(0).astype(int)).mean() > 10
+    # the hand, where the camera projects it, has the look's skin colour (white light keeps the ratios)
+    i = len(other) - 1
+    uv, _ = other.setup.camera.project(0.5 * (other.truth.wrist[i] + other.truth.hand[i])[None])
+    x, y = np.round(uv[0]).astype(int)
+    for seq, look in ((default, Look()), (other, drawn_look(5))):
+        b, g, r = seq.render(i)[y, x].astype(float)
+        skin_b, skin_g, skin_r = look.albedo_bgr[SKIN]
+        assert abs(b / r - skin_b / skin_r) < 0.1 and abs(g / r - skin_g / skin_r) < 0.1
+    assert abs(drawn_look(5).albedo_bgr[SKIN][0] / drawn_look(5).albedo_bgr[SKIN][2] - 0.42 / 0.82) > 0.02

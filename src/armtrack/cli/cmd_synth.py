@@ -54,6 +54,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         default="short",
         help="bare forearms, or long sleeves of the shirt's colour down to the wrists",
     )
+    p.add_argument(
+        "--look",
+        type=int,
+        default=0,
+        help="the scene's colours and light: 0 the default; N > 0 skin, clothes, walls and light "
+        "drawn from N; -1 drawn from the seed",
+    )
     p.add_argument("--camera-distance", type=float, default=1.3, help="camera to shoulder distance, m")
     p.add_argument("--camera-tilt", type=float, default=30.0, help="camera looks down by this, degrees")
     p.add_argument("--hfov", type=float, default=65.0, help="horizontal field of view, degrees")
@@ -138,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
         wrist_bend_deg=args.wrist_bend,
         other_arm=args.other_arm,
         sleeves=args.sleeves,
+        look=args.look,
     )
     t0 = time.perf_counter()
     seq = make_sequence(opts)

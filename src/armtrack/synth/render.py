@@ -20,10 +20,9 @@ from armtrack.geometry.arm import ArmShape
 from armtrack.geometry.camera import Camera
 from armtrack.synth.primitives import Primitive, any_hit, nearest_hit
 from armtrack.synth.scene import (
-    ALBEDO_BGR,
     SKIN,
     SLEEVE,
-    Lighting,
+    Look,
     Room,
     arm_primitives,
     other_arm_primitives,
@@ -76,7 +75,8 @@ class Renderer:
     camera : Camera
     shape : ArmShape
     options : RenderOptions
-    lighting : Lighting
+    look : Look
+        The scene's colours and light (default: the scene every figure was made in).
     room : Room
     """
 
@@ -85,20 +85,23 @@ class Renderer:
         camera: Camera,
         shape: ArmShape,
         options: RenderOptions | None = None,
-        lighting: Lighting | None = None,
+        look: Look | None = None,
         room: Room | None = None,
         *,
         other_arm_moves: bool = False,
         long_sleeves: bool = False,
     ):
         options = options if options is not None else RenderOptions()
-        lighting = lighting if lighting is not None else Lighting()
+        look = look if look is not None else Look()
+        lighting = look.lighting
         room = room if room is not None else Room()
         self.camera = camera
         self.shape = shape
         self.options = options
         self.light = shape.shoulder_world + np.asarray(lighting.light_rel, dtype=float)
         self.lighting = lighting
+        self.look = look
+        self.albedo = look.albedo_table()
         h, w = camera.height, camera.width
         cols, rows = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
         # one ray per pixel through the lens model: computed once per sequence
@@ -131,7 +134,7 @@ class Renderer:
     def _cast_static(self, room: Room) -> None:
         h, w = self.camera.height, self.camera.width
         rays = self.rays.reshape(-1, 3)
-        t_room, n_room, alb_room = room_hit(room, self.origin, rays, self.shape.shoulder_world)
+        t_room, n_room, alb_room = room_hit(room, self.origin, rays, self.shape.shoulder_world, self.look)
         p_room = self.origin + rays * t_room[:, None]
         amb, dif = self._shade(p_room, n_room, alb_room, None)
         self.empty = (amb + dif).reshape(h, w, 3).astype(np.float32)
@@ -141,7 +144,7 @@ class Renderer:
         t = np.where(on_body, t_body, t_room)
         pts = self.origin + rays * t[:, None]
         normals = np.where(on_body[:, None], n_body, n_room)
-        albedo = np.where(on_body[:, None], ALBEDO_BGR[np.maximum(mat, 0)], alb_room)
+        albedo = np.where(on_body[:, None], self.albedo[np.maximum(mat, 0)], alb_room)
         to_light = self.light - pts
         dist = np.linalg.norm(to_light, axis=1)
         dirs = to_light / dist[:, None]
@@ -232,7 +235,7 @@ class Renderer:
             depth[y0:y1, x0:x1] = window.reshape(y1 - y0, x1 - x0)
         t, n, mat, rays = t[front], n[front], mat[front], rays[front]
         pts = self.origin + rays * t[:, None]
-        albedo = ALBEDO_BGR[mat]
+        albedo = self.albedo[mat]
         visible = None
         if self.options.shadows:
             to_light = self.light - pts

@@ -7,6 +7,7 @@ midline lies at y = +0.18 m and the other shoulder at y = +0.36 m (mirrored for 
 
 from __future__ import annotations
 
+import colorsys
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,17 +19,19 @@ from armtrack.synth.primitives import Ellipsoid, Primitive, RoundCone, Sphere, e
 
 FloatArray = NDArray[np.float64]
 
-# Materials: indices into ALBEDO_BGR (0..1).
+# Materials: indices into ``Look.albedo_bgr``.
 SHIRT, SKIN, TROUSERS, HAIR, SHOES, SLEEVE = 0, 1, 2, 3, 4, 5
-ALBEDO_BGR = np.array(
-    [
-        [0.62, 0.36, 0.18],  # shirt: muted blue
-        [0.42, 0.56, 0.82],  # skin
-        [0.22, 0.20, 0.19],  # trousers: charcoal
-        [0.07, 0.10, 0.16],  # hair: dark brown
-        [0.10, 0.10, 0.11],  # shoes
-        [0.58, 0.33, 0.16],  # sleeve: the shirt, a shade darker
-    ]
+
+BGR = tuple[float, float, float]
+
+#: The default scene's albedos (BGR, 0..1), one per material.
+DEFAULT_ALBEDO_BGR: tuple[BGR, ...] = (
+    (0.62, 0.36, 0.18),  # shirt: muted blue
+    (0.42, 0.56, 0.82),  # skin
+    (0.22, 0.20, 0.19),  # trousers: charcoal
+    (0.07, 0.10, 0.16),  # hair: dark brown
+    (0.10, 0.10, 0.11),  # shoes
+    (0.58, 0.33, 0.16),  # sleeve: the shirt, a shade darker
 )
 
 #: Shoulder height above the floor, metres (a standing adult).
@@ -42,6 +45,68 @@ class Lighting:
     light_rel: tuple[float, float, float] = (1.7, 1.1, 1.4)
     ambient: float = 0.36
     diffuse: float = 0.78
+
+
+#: Skin albedos (BGR, 0..1) from light to dark, between which :func:`drawn_look` picks.
+SKIN_TONES_BGR: tuple[BGR, ...] = (
+    (0.58, 0.70, 0.92),
+    (0.42, 0.56, 0.82),
+    (0.30, 0.44, 0.64),
+    (0.18, 0.29, 0.46),
+    (0.10, 0.16, 0.28),
+)
+
+
+@dataclass(frozen=True)
+class Look:
+    """What the scene looks like: the person's colours (BGR albedos, 0..1, one per material:
+    shirt, skin, trousers, hair, shoes, sleeve), the walls' and the floor's base colours (their
+    texture is kept) and the light. The defaults are the scene every test and figure was made in."""
+
+    albedo_bgr: tuple[BGR, ...] = DEFAULT_ALBEDO_BGR
+    back_wall: BGR = (0.70, 0.77, 0.80)
+    side_wall: BGR = (0.62, 0.72, 0.66)
+    floor: BGR = (0.24, 0.40, 0.58)
+    lighting: Lighting = Lighting()
+
+    def albedo_table(self) -> FloatArray:
+        """The person's albedos as an (n_materials, 3) array, indexed by material."""
+        return np.asarray(self.albedo_bgr, dtype=float)
+
+
+def drawn_look(seed: int) -> Look:
+    """Another scene's colours and light, drawn from ``seed`` (0: the default :class:`Look`):
+    a skin tone between light and dark; a shirt of any hue, pale to dark, grey to saturated (so
+    at times of the skin's or the wall's colour); trousers, hair and shoes dark or not; walls and
+    floor of other tints; the light elsewhere in front of the person, brighter or dimmer, with
+    more or less ambient light (harder or softer shadows)."""
+    if seed == 0:
+        return Look()
+    rng = np.random.default_rng([seed, 0x100C])
+
+    def hsv(h: float, s: float, v: float) -> BGR:
+        r, g, b = colorsys.hsv_to_rgb(h, s, v)
+        return (b, g, r)
+
+    k = rng.uniform(0.0, len(SKIN_TONES_BGR) - 1)
+    lo, hi = SKIN_TONES_BGR[int(k)], SKIN_TONES_BGR[min(int(k) + 1, len(SKIN_TONES_BGR) - 1)]
+    f = k - int(k)
+    skin = (lo[0] + f * (hi[0] - lo[0]), lo[1] + f * (hi[1] - lo[1]), lo[2] + f * (hi[2] - lo[2]))
+    shirt = hsv(rng.uniform(), rng.uniform(0.0, 0.85), rng.uniform(0.15, 0.92))
+    sleeve = (0.92 * shirt[0], 0.92 * shirt[1], 0.92 * shirt[2])
+    trousers = hsv(rng.uniform(), rng.uniform(0.0, 0.6), rng.uniform(0.08, 0.6))
+    hair = hsv(rng.uniform(0.02, 0.12), rng.uniform(0.3, 0.8), rng.uniform(0.05, 0.6))
+    shoes = hsv(rng.uniform(), rng.uniform(0.0, 0.5), rng.uniform(0.05, 0.5))
+    back = hsv(rng.uniform(), rng.uniform(0.0, 0.35), rng.uniform(0.45, 0.92))
+    side = hsv(rng.uniform(), rng.uniform(0.0, 0.35), rng.uniform(0.45, 0.92))
+    floor = hsv(rng.uniform(), rng.uniform(0.1, 0.6), rng.uniform(0.2, 0.7))
+    ambient = float(rng.uniform(0.2, 0.5))
+    lighting = Lighting(
+        light_rel=(float(rng.uniform(1.0, 2.5)), float(rng.uniform(-1.6, 1.6)), float(rng.uniform(0.4, 2.0))),
+        ambient=ambient,
+        diffuse=float(rng.uniform(0.95, 1.25) - ambient),
+    )
+    return Look((shirt, skin, trousers, hair, shoes, sleeve), back, side, floor, lighting)
 
 
 def _v(x: float, y: float, z: float) -> FloatArray:
@@ -208,9 +273,11 @@ def _waves(u: FloatArray, v: FloatArray, seed: int, n: int, scale: float) -> Flo
 
 
 def room_hit(
-    room: Room, origin: FloatArray, dirs: FloatArray, shoulder: FloatArray
+    room: Room, origin: FloatArray, dirs: FloatArray, shoulder: FloatArray, look: Look | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """First wall hit of each ray: distance (M,), normal (M, 3) and textured albedo (M, 3) BGR in 0..1."""
+    """First wall hit of each ray: distance (M,), normal (M, 3) and textured albedo (M, 3) BGR in
+    0..1, the walls' and floor's base colours from ``look`` (default: :class:`Look`)."""
+    look = look if look is not None else Look()
     o = np.asarray(origin, dtype=float) - shoulder
     planes = [  # (axis, position, inward normal sign, kind)
         (0, room.back_x, 1.0, "back"),
@@ -241,7 +308,7 @@ def room_hit(
         normal[sel, axis] = sign
         xs, ys, zs = x[sel], y[sel], z[sel]
         if name == "back":
-            base = np.array([0.70, 0.77, 0.80])
+            base = np.array(look.back_wall)
             tex = 1.0 + 0.05 * _waves(ys, zs, 1, 12, 0.6) + 0.025 * _waves(ys, zs, 2, 16, 0.05)
             col = base[None] * tex[:, None]
             skirting = zs < room.floor_z + 0.10
@@ -256,7 +323,7 @@ def room_hit(
             sock = (np.abs(ys + 0.70) < 0.04) & (np.abs(zs - (room.floor_z + 0.35)) < 0.04)
             col[sock] = [0.93, 0.93, 0.92]
         elif name == "side":
-            base = np.array([0.62, 0.72, 0.66])
+            base = np.array(look.side_wall)
             stripes = 0.04 * np.sign(np.sin(2 * np.pi * xs / 0.16))
             col = base[None] * (1.0 + stripes + 0.03 * _waves(xs, zs, 4, 10, 0.5))[:, None]
             door = (xs > 0.2) & (xs < 1.05) & (zs < room.floor_z + 2.05)
@@ -268,7 +335,7 @@ def room_hit(
             shade = 0.85 + 0.15 * np.sin(plank * 12.9898) ** 2
             grain = 1.0 + 0.08 * np.sin(xs * 40.0 + 3.0 * np.sin(plank * 7.0 + xs * 3.0))
             seam = np.abs(ys / 0.14 - np.round(ys / 0.14)) < 0.03
-            col = np.array([0.24, 0.40, 0.58])[None] * (shade * grain)[:, None]
+            col = np.array(look.floor)[None] * (shade * grain)[:, None]
             col[seam] *= 0.55
         elif name == "ceiling":
             col = np.full((len(xs), 3), 0.92)

@@ -41,7 +41,7 @@ from armtrack.synth.motion import (
     wave_motion,
 )
 from armtrack.synth.render import ArmPose3d, OtherArm3d, Renderer, RenderOptions
-from armtrack.synth.scene import OTHER_ARM_LENGTHS, other_shoulder
+from armtrack.synth.scene import OTHER_ARM_LENGTHS, drawn_look, other_shoulder
 
 FloatArray = NDArray[np.float64]
 
@@ -85,6 +85,10 @@ class SynthOptions:
     other_arm: str = "still"
     #: ``short``: bare forearms; ``long``: sleeves to the wrists, of the shirt's colour.
     sleeves: str = "short"
+    #: The scene's colours and light: 0, the default scene (every figure's); N > 0, the
+    #: person's, the walls' and the light drawn from N (``synth.scene.drawn_look``), as
+    #: another renderer or a real room might have them; -1, drawn from ``seed + 1``.
+    look: int = 0
     arm: ArmShape | None = None
 
     def validate(self) -> None:
@@ -108,6 +112,7 @@ class SynthOptions:
             ("hfov_deg", self.hfov_deg, 10 < self.hfov_deg < 150),
             ("wrist_bend_deg", self.wrist_bend_deg, 0 <= self.wrist_bend_deg <= 60),
             ("exposure", self.exposure, 0 < self.exposure <= 1),
+            ("look", self.look, self.look >= -1),
         ]
         for name, value, ok in checks:
             if not ok:
@@ -263,6 +268,7 @@ class Sequence:
                 options,
                 other_arm_moves=self.other_motion is not None,
                 long_sleeves=o.sleeves == "long",
+                look=drawn_look(o.seed + 1 if o.look == -1 else o.look),
             )
         return self._renderer
 
