@@ -27,7 +27,14 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--t-chroma", type=float, default=bg.t_chroma, help="chrominance threshold T_c, in std devs"
     )
-    g.add_argument("--no-shadows", action="store_true", help="do not suppress shadows in the foreground mask")
+    g.add_argument(
+        "--shadows",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="shadow suppression in the foreground mask: on, off, or auto (on unless it takes more "
+        f"than {_DEFAULT.shadow_arm_share:.0%} of the arm for shadow at the start pose)",
+    )
+    g.add_argument("--no-shadows", action="store_true", help="the same as --shadows off")
     g.add_argument("--no-gain", action="store_true", help="do not compensate global gain/exposure changes")
     g.add_argument(
         "--shadow-window",
@@ -104,7 +111,7 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             _DEFAULT.background,
             t_luma=args.t_luma,
             t_chroma=args.t_chroma,
-            shadow_suppression=not args.no_shadows,
+            shadow_suppression=not (args.no_shadows or args.shadows == "off"),
             gain_compensation=not args.no_gain,
             shadow_window_px=args.shadow_window,
         ),
@@ -115,4 +122,5 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
         levels=levels,
         mirror_every=args.mirror_check or None,
         jump_check_m=None if args.no_jump_check else _DEFAULT.jump_check_m,
+        shadow_arm_share=_DEFAULT.shadow_arm_share if args.shadows == "auto" else None,
     )

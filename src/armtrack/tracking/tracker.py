@@ -211,6 +211,12 @@ class TrackerOptions:
     #: the limbs that jumped are held to their predicted branch, the other may take either.
     jump_check_m: float | None = 0.01
     jump_margin: float = 0.0
+    #: Where the shadow test takes more than this share of the arm for shadow at the first pose
+    #: the tracker starts from (of the pixels within its outline that depart from the empty
+    #: scene: grey or dark clothes or skin before a grey or pale wall are darker than the wall
+    #: at about its chromaticity, as a shadow is), the test is turned off for the rest of the
+    #: run: the arm's own pixels matter more than its shadows' (None: never).
+    shadow_arm_share: float | None = 0.2
 
 
 @dataclass
@@ -258,6 +264,11 @@ class Tracker:
         self._hand_body: dict[int, _BodyLevel] | None = None
         #: A pose to start from at the next frame (:meth:`start_at`).
         self._pending_start: ArmPose | None = None
+        #: The share of the arm the shadow test took for shadow at the first pose tracked from
+        #: (None: not measured); above ``shadow_arm_share``, the test is off from then on.
+        self.shadow_share: float | None = None
+        #: Said on the first frame tracked after the shadow test was turned off.
+        self._shadow_note = ""
         compile_kernels(self.setup, self.options)
 
     # ------------------------------------------------------------------ background
@@ -478,17 +489,20 @@ class Tracker:
         self, frame_bgr: NDArray[np.uint8], pose: ArmPose
     ) -> tuple[LimbColours, LimbColours] | None:
         """Colour models of both limbs from a frame where the arm is at ``pose``."""
-        if self.options.colour is None or self.background is None:
+        if self.background is None:
             return None
         joints = joint_positions(self.setup.arm, pose)
-        fg_full = classify(self.background, frame_bgr)
-        fg = fg_full.mask
-        masks = []
-        arm: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
         polygons = [
             p if p is not None and np.isfinite(p).all() else None
             for p in limb_polygons(self.camera, self.setup.arm, joints)
         ]
+        self._check_shadow_test(frame_bgr, polygons)
+        if self.options.colour is None:
+            return None
+        fg_full = classify(self.background, frame_bgr)
+        fg = fg_full.mask
+        masks = []
+        arm: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
         for poly in polygons:
             m: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
             if poly is not None:
@@ -513,6 +527,20 @@ class Tracker:
                 hand_amb = (limb_mask(fg_full.ycc, body, self._hand),)
                 self._hand_body = {f: _BodyLevel(hand_amb, f) for f in self.options.levels}
         return upper, fore
+
+    def _check_shadow_test(self, frame_bgr: NDArray[np.uint8], polygons: list[FloatArray | None]) -> None:
+        """Turn the shadow test off where it takes more than ``shadow_arm_share`` of the arm,
+        within the limbs' outlines (``polygons``, shrunk clear of the edges), for shadow."""
+        share_max = self.options.shadow_arm_share
+        model = self.background
+        if share_max is None or model is None or not model.options.shadow_suppression:
+            return
+        self.shadow_share = _shadow_share(model, frame_bgr, self.camera, polygons)
+        if self.shadow_share is not None and self.shadow_share > share_max:
+            self.background = replace(model, options=replace(model.options, shadow_suppression=False))
+            self._shadow_note = (
+                f"the shadow test is off: it took {self.shadow_share:.0%} of the arm for shadow"
+            )
 
     def _learn_hand(self, frame_bgr: NDArray[np.uint8], fg: Foreground, joints: JointPositions) -> None:
         """The hand's own colours, where the forearm at ``joints`` is sleeved: kept only where
@@ -648,6 +676,8 @@ class Tracker:
                 meas, opts.measurement.points_per_edge
             )
             reason = f"took the mirror image ({gain_points:.0f} more contour points agree)"
+        elif first and self._shadow_note:
+            reason, self._shadow_note = self._shadow_note, ""
         else:
             reason = ""
         if judged < 4:
@@ -1131,6 +1161,29 @@ def _mirrored_velocity(
 
     velocity: FloatArray = angles_from_pose(ArmChart.at(mirror), min(ahead_mirrors, key=distance)) / dt
     return velocity
+
+
+def _shadow_share(
+    model: BackgroundModel, frame_bgr: NDArray[np.uint8], camera: Camera, polygons: list[FloatArray | None]
+) -> float | None:
+    """The share of the pixels within the limbs' outlines (``polygons``, shrunk clear of the
+    edges) departing from the empty scene that the shadow test takes for shadow (None: fewer
+    than 50 such pixels)."""
+    inside: NDArray[np.uint8] = np.zeros((camera.height, camera.width), np.uint8)
+    for poly in polygons:
+        if poly is not None:
+            inside |= _shrunk(_filled(poly, inside.shape))
+    ys, xs = np.nonzero(inside)
+    if len(ys) == 0:
+        return None
+    roi = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
+    x0, y0, x1, y1 = roi
+    within = inside[y0:y1, x0:x1] == 1
+    kept = classify(model, frame_bgr, roi=roi).mask.astype(bool) & within
+    plain = replace(model, options=replace(model.options, shadow_suppression=False))
+    departing = classify(plain, frame_bgr, roi=roi).mask.astype(bool) & within
+    n = int(departing.sum())
+    return None if n < 50 else float((departing & ~kept).sum()) / n
 
 
 def _filled(polygon: FloatArray, shape: tuple[int, ...]) -> NDArray[np.uint8]:
