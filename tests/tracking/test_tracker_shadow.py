@@ -7,7 +7,11 @@ import argparse
 import cv2
 import numpy as np
 
-from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
+from armtrack.cli.tracker_options import (
+    AUTO_SHADOW_ARM_SHARE,
+    add_tracker_arguments,
+    tracker_options_from_args,
+)
 from armtrack.estimation.measurements import limb_polygons
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
 from armtrack.geometry.setup import Setup, StartPose
@@ -53,14 +57,15 @@ def _started(setup: Setup, frames: list[np.ndarray], options: TrackerOptions) ->
 def test_a_grey_arm_before_a_grey_wall_turns_the_shadow_test_off_and_a_coloured_one_keeps_it() -> None:
     grey_setup, grey = _frames((70, 70, 70), (95, 95, 95))  # dark grey shirt and sleeves
     coloured_setup, coloured = _frames((160, 70, 40), (120, 150, 210))  # blue sleeve, bare forearm
-    tracker = _started(grey_setup, grey, TrackerOptions())
+    auto = TrackerOptions(shadow_arm_share=AUTO_SHADOW_ARM_SHARE)
+    tracker = _started(grey_setup, grey, auto)
     # the arm is darker than the wall at the wall's (lack of) colour: all of it passes for shadow
     assert tracker.shadow_share is not None and tracker.shadow_share > 0.9
     assert tracker.background is not None and not tracker.background.options.shadow_suppression
-    told = _started(grey_setup, grey, TrackerOptions(shadow_arm_share=None))
+    told = _started(grey_setup, grey, TrackerOptions())  # the default: the test stays on
     assert told.shadow_share is None and told.background is not None
     assert told.background.options.shadow_suppression
-    kept = _started(coloured_setup, coloured, TrackerOptions())
+    kept = _started(coloured_setup, coloured, auto)
     assert kept.shadow_share is not None and kept.shadow_share < 0.05
     assert kept.background is not None and kept.background.options.shadow_suppression
     # and the shadow beside the arm is still taken for background
@@ -77,6 +82,7 @@ def test_the_command_line_sets_the_shadow_test() -> None:
         options = tracker_options_from_args(parser.parse_args(list(args)))
         return options.background.shadow_suppression, options.shadow_arm_share
 
-    assert chosen() == (True, TrackerOptions().shadow_arm_share) == chosen("--shadows", "auto")
-    assert chosen("--shadows", "on") == (True, None)
+    assert chosen() == (True, None) == chosen("--shadows", "on")
+    assert TrackerOptions().shadow_arm_share is None
+    assert chosen("--shadows", "auto") == (True, AUTO_SHADOW_ARM_SHARE)
     assert chosen("--shadows", "off")[0] is False and chosen("--no-shadows")[0] is False

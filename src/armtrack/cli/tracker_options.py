@@ -9,6 +9,9 @@ from armtrack.errors import UserError
 from armtrack.tracking.tracker import TrackerOptions
 
 _DEFAULT = TrackerOptions()
+#: ``--shadows auto``: the share of the arm the shadow test may take for shadow at the start pose
+#: before it is turned off (``TrackerOptions.shadow_arm_share``).
+AUTO_SHADOW_ARM_SHARE = 0.2
 
 
 def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,10 +32,10 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--shadows",
-        choices=("auto", "on", "off"),
-        default="auto",
+        choices=("on", "off", "auto"),
+        default="on",
         help="shadow suppression in the foreground mask: on, off, or auto (on unless it takes more "
-        f"than {_DEFAULT.shadow_arm_share:.0%} of the arm for shadow at the start pose)",
+        f"than {AUTO_SHADOW_ARM_SHARE:.0%} of the arm for shadow at the start pose)",
     )
     g.add_argument("--no-shadows", action="store_true", help="the same as --shadows off")
     g.add_argument("--no-gain", action="store_true", help="do not compensate global gain/exposure changes")
@@ -122,5 +125,5 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
         levels=levels,
         mirror_every=args.mirror_check or None,
         jump_check_m=None if args.no_jump_check else _DEFAULT.jump_check_m,
-        shadow_arm_share=_DEFAULT.shadow_arm_share if args.shadows == "auto" else None,
+        shadow_arm_share=AUTO_SHADOW_ARM_SHARE if args.shadows == "auto" else None,
     )

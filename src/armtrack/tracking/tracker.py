@@ -215,8 +215,10 @@ class TrackerOptions:
     #: the tracker starts from (of the pixels within its outline that depart from the empty
     #: scene: grey or dark clothes or skin before a grey or pale wall are darker than the wall
     #: at about its chromaticity, as a shadow is), the test is turned off for the rest of the
-    #: run: the arm's own pixels matter more than its shadows' (None: never).
-    shadow_arm_share: float | None = 0.2
+    #: run, so that the arm's own pixels count (None: never, the default; ``--shadows auto`` sets
+    #: 0.2). Measured, it did not pay: with the test off, the arm's and the body's cast shadows
+    #: join the arm in the mask, and a limb beside its shadow has no edge left to see.
+    shadow_arm_share: float | None = None
 
 
 @dataclass
