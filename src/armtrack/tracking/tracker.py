@@ -216,8 +216,8 @@ class TrackerOptions:
     #: scene: grey or dark clothes or skin before a grey or pale wall are darker than the wall
     #: at about its chromaticity, as a shadow is), the test is turned off for the rest of the
     #: run, so that the arm's own pixels count (None: never, the default; ``--shadows auto`` sets
-    #: 0.2). Measured, it did not pay: with the test off, the arm's and the body's cast shadows
-    #: join the arm in the mask, and a limb beside its shadow has no edge left to see.
+    #: 0.2). Measured, it did not pay (README, "Other looks"): with the test off, the cast
+    #: shadows are foreground too (4 to 9 % of the other pixels on a reach), and may hide the edges.
     shadow_arm_share: float | None = None
 
 
@@ -490,7 +490,8 @@ class Tracker:
     def _learn_colours(
         self, frame_bgr: NDArray[np.uint8], pose: ArmPose
     ) -> tuple[LimbColours, LimbColours] | None:
-        """Colour models of both limbs from a frame where the arm is at ``pose``."""
+        """Colour models of both limbs from a frame where the arm is at ``pose`` (first, with
+        ``shadow_arm_share``, the check of what the shadow test takes of the arm there)."""
         if self.background is None:
             return None
         joints = joint_positions(self.setup.arm, pose)
