@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from painted import noisy, painted_arm
 
-from armtrack.estimation.measurements import limb_polygons, search_tip_around
+from armtrack.estimation.measurements import search_tip_around
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
 from armtrack.geometry.setup import Setup, StartPose
 from armtrack.io.setup import paper_camera
@@ -59,15 +60,8 @@ def _scene() -> tuple[Setup, list[np.ndarray], np.ndarray]:
     truth = joint_positions(shape, ArmPose(upper, _unit([0.0, -1.0, 0.6])))
     end_on = joint_positions(shape, ArmPose(upper, _unit(list(camera.position - truth.elbow))))
     empty = np.full((camera.height, camera.width, 3), (90, 110, 120), np.uint8)
-    person = empty.copy()
-    for poly, colour in zip(limb_polygons(camera, shape, truth), (SLEEVE, SKIN), strict=True):
-        assert poly is not None
-        cv2.fillPoly(person, [np.round(poly * 4).astype(np.int32)], colour, shift=2)
-    rng = np.random.default_rng(0)
-    frames = [
-        np.clip(f.astype(np.int16) + rng.integers(-3, 4, f.shape), 0, 255).astype(np.uint8)
-        for f in [empty] * 40 + [person] * 12
-    ]
+    person = painted_arm(camera, shape, truth, empty, (SLEEVE, SKIN))
+    frames = noisy([empty] * 40 + [person] * 12, 3)
     setup = Setup(camera, shape, StartPose(40, tuple(end_on.elbow), tuple(end_on.hand)))
     return setup, frames, truth.hand
 

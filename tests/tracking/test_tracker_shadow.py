@@ -6,13 +6,13 @@ import argparse
 
 import cv2
 import numpy as np
+from painted import noisy, painted_arm
 
 from armtrack.cli.tracker_options import (
     AUTO_SHADOW_ARM_SHARE,
     add_tracker_arguments,
     tracker_options_from_args,
 )
-from armtrack.estimation.measurements import limb_polygons
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
 from armtrack.geometry.setup import Setup, StartPose
 from armtrack.io.setup import paper_camera
@@ -30,16 +30,10 @@ def _frames(sleeve: tuple[int, int, int], forearm: tuple[int, int, int]) -> tupl
     up, fore = np.array([0.1, -0.2, -1.0]), np.array([1.0, -0.3, 0.1])
     joints = joint_positions(shape, ArmPose(up / np.linalg.norm(up), fore / np.linalg.norm(fore)))
     empty = np.full((camera.height, camera.width, 3), WALL, np.uint8)
-    person = empty.copy()
-    cv2.rectangle(person, (40, 300), (140, 400), tuple(int(0.6 * c) for c in WALL), -1)
-    for poly, colour in zip(limb_polygons(camera, shape, joints), (sleeve, forearm), strict=True):
-        assert poly is not None
-        cv2.fillPoly(person, [np.round(poly * 4).astype(np.int32)], colour, shift=2)
-    rng = np.random.default_rng(0)
-    frames = [
-        np.clip(f.astype(np.int16) + rng.integers(-2, 3, f.shape), 0, 255).astype(np.uint8)
-        for f in [empty] * 40 + [person] * 5
-    ]
+    shadowed = empty.copy()
+    cv2.rectangle(shadowed, (40, 300), (140, 400), tuple(int(0.6 * c) for c in WALL), -1)
+    person = painted_arm(camera, shape, joints, shadowed, (sleeve, forearm))
+    frames = noisy([empty] * 40 + [person] * 5, 2)
     return Setup(camera, shape, StartPose(40, tuple(joints.elbow), tuple(joints.hand))), frames
 
 
