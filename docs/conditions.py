@@ -1,7 +1,7 @@
 """How the tracker holds up under capture conditions a real camera brings.
 
-Run by hand (on 2 cores 10 to 12 minutes for the first twelve rows on a quiet day, a minute
-more for the other looks, about 20 for the eight "setup" rows alone on a slow one):
+Run by hand (on 2 cores 10 to 12 minutes for the first twelve rows on a quiet day, 2 to 3 more
+for the other looks, about 20 for the eight "setup" rows alone on a slow one):
 ``.venv/bin/python docs/conditions.py``. Tracks the
 same four synthetic sequences (reaches with seeds 0-2 and the wave-hello clip, 10 s at the
 paper's 1/3 speed, shadows and noise on) under each condition and prints a Markdown table of
