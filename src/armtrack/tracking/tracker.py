@@ -499,20 +499,16 @@ class Tracker:
             p if p is not None and np.isfinite(p).all() else None
             for p in limb_polygons(self.camera, self.setup.arm, joints)
         ]
-        self._check_shadow_test(frame_bgr, polygons)
+        size = (self.camera.height, self.camera.width)
+        filled = [np.zeros(size, np.uint8) if p is None else _filled(p, size) for p in polygons]
+        # each limb's pixels clear of its outline
+        masks = [_shrunk(m) for m in filled]
+        self._check_shadow_test(frame_bgr, masks)
         if self.options.colour is None:
             return None
         fg_full = classify(self.background, frame_bgr)
         fg = fg_full.mask
-        masks = []
-        arm: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
-        for poly in polygons:
-            m: NDArray[np.uint8] = np.zeros(fg.shape, np.uint8)
-            if poly is not None:
-                m = _filled(poly, fg.shape)
-                arm |= m
-                m = _shrunk(m)
-            masks.append(m)
+        arm = filled[0] | filled[1]
         upper, fore = learn_limb_colours(frame_bgr, fg, masks, self.options.colour)
         self._learn_hand(frame_bgr, fg_full, joints)
         # without both limbs' outlines, the rest of the foreground is not known to be body
@@ -531,14 +527,14 @@ class Tracker:
                 self._hand_body = {f: _BodyLevel(hand_amb, f) for f in self.options.levels}
         return upper, fore
 
-    def _check_shadow_test(self, frame_bgr: NDArray[np.uint8], polygons: list[FloatArray | None]) -> None:
+    def _check_shadow_test(self, frame_bgr: NDArray[np.uint8], limbs: list[NDArray[np.uint8]]) -> None:
         """Turn the shadow test off where it takes more than ``shadow_arm_share`` of the arm,
-        within the limbs' outlines (``polygons``, shrunk clear of the edges), for shadow."""
+        within the limbs' masks (``limbs``, 0/1 of the frame's size, clear of the edges), for shadow."""
         share_max = self.options.shadow_arm_share
         model = self.background
         if share_max is None or model is None or not model.options.shadow_suppression:
             return
-        self.shadow_share = _shadow_share(model, frame_bgr, self.camera, polygons)
+        self.shadow_share = _shadow_share(model, frame_bgr, limbs)
         if self.shadow_share is not None and self.shadow_share > share_max:
             self.background = replace(model, options=replace(model.options, shadow_suppression=False))
             self._shadow_note = (
@@ -1167,15 +1163,12 @@ def _mirrored_velocity(
 
 
 def _shadow_share(
-    model: BackgroundModel, frame_bgr: NDArray[np.uint8], camera: Camera, polygons: list[FloatArray | None]
+    model: BackgroundModel, frame_bgr: NDArray[np.uint8], limbs: list[NDArray[np.uint8]]
 ) -> float | None:
-    """The share of the pixels within the limbs' outlines (``polygons``, shrunk clear of the
-    edges) departing from the empty scene that the shadow test takes for shadow (None: fewer
-    than 50 such pixels)."""
-    inside: NDArray[np.uint8] = np.zeros((camera.height, camera.width), np.uint8)
-    for poly in polygons:
-        if poly is not None:
-            inside |= _shrunk(_filled(poly, inside.shape))
+    """The share of the pixels within the limbs' masks (``limbs``, 0/1 of the frame's size)
+    departing from the empty scene that the shadow test takes for shadow (None: fewer than 50
+    such pixels)."""
+    inside = limbs[0] | limbs[1]
     ys, xs = np.nonzero(inside)
     if len(ys) == 0:
         return None
