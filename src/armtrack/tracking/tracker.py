@@ -269,7 +269,8 @@ class Tracker:
         #: The share of the arm the shadow test took for shadow at the first pose tracked from
         #: (None: not measured); above ``shadow_arm_share``, the test is off from then on.
         self.shadow_share: float | None = None
-        #: Said on the first frame tracked after the shadow test was turned off.
+        #: Said on the first frame reported after the shadow test was turned off (by a start or
+        #: by a search that found the arm).
         self._shadow_note = ""
         compile_kernels(self.setup, self.options)
 
@@ -675,8 +676,6 @@ class Tracker:
                 meas, opts.measurement.points_per_edge
             )
             reason = f"took the mirror image ({gain_points:.0f} more contour points agree)"
-        elif first and self._shadow_note:
-            reason, self._shadow_note = self._shadow_note, ""
         else:
             reason = ""
         if judged < 4:
@@ -1034,6 +1033,9 @@ class Tracker:
         meas: Measurements | None,
         stage_ms: dict[str, float],
     ) -> FrameResult:
+        if self._shadow_note:  # once, on the first frame after the shadow test was turned off
+            reason = f"{reason}; {self._shadow_note}" if reason else self._shadow_note
+            self._shadow_note = ""
         if status == "lost":
             # what the filter holds now is not to be trusted: leave the positions unknown
             return FrameResult(frame, time_s, status, reason, stage_ms=stage_ms)
