@@ -93,13 +93,13 @@ class Renderer:
     ):
         options = options if options is not None else RenderOptions()
         look = look if look is not None else Look()
-        lighting = look.lighting
         room = room if room is not None else Room()
         self.camera = camera
         self.shape = shape
         self.options = options
-        self.light = shape.shoulder_world + np.asarray(lighting.light_rel, dtype=float)
-        self.lighting = lighting
+        self.light = shape.shoulder_world + np.asarray(look.lighting.light_rel, dtype=float)
+        #: The light's distance from the shoulder, where its falloff is 1.
+        self._ref_dist = float(np.linalg.norm(self.light - shape.shoulder_world))
         self.look = look
         self.albedo = look.albedo_table()
         h, w = camera.height, camera.width
@@ -112,7 +112,6 @@ class Renderer:
         self.body = static_body(shape, other_arm=not other_arm_moves, forearm=self.forearm)
         self.other_shoulder = other_shoulder(shape)
         self._cast_static(room)
-        self._ref_dist = float(np.linalg.norm(self.light - shape.shoulder_world))
 
     # ------------------------------------------------------------------ static layers
     def _shade(
@@ -122,12 +121,11 @@ class Renderer:
         to_light = self.light - pts
         dist = np.linalg.norm(to_light, axis=1)
         ndotl = np.maximum(np.einsum("ij,ij->i", normals, to_light) / dist, 0.0)
-        ref = float(np.linalg.norm(self.light - self.shape.shoulder_world))
-        falloff = np.minimum((ref / dist) ** 2, 1.6)
-        diffuse = self.lighting.diffuse * ndotl * falloff
+        falloff = np.minimum((self._ref_dist / dist) ** 2, 1.6)
+        diffuse = self.look.lighting.diffuse * ndotl * falloff
         if visible is not None:
             diffuse = diffuse * visible
-        amb = 255.0 * albedo * self.lighting.ambient
+        amb = 255.0 * albedo * self.look.lighting.ambient
         dif = 255.0 * albedo * diffuse[:, None]
         return amb, dif
 
