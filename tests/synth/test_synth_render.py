@@ -250,3 +250,21 @@ def test_a_drawn_look_recolours_the_person_and_the_room_and_the_default_is_the_o
         skin_b, skin_g, skin_r = look.albedo_bgr[SKIN]
         assert abs(b / r - skin_b / skin_r) < 0.1 and abs(g / r - skin_g / skin_r) < 0.1
     assert abs(drawn_look(5).albedo_bgr[SKIN][0] / drawn_look(5).albedo_bgr[SKIN][2] - 0.42 / 0.82) > 0.02
+
+
+def test_a_drawn_looks_ambient_light_has_its_own_colour_so_shadows_shift_in_chroma() -> None:
+    """A shadow is lit by the ambient light alone: where that is bluer than the lamp (look 1),
+    the cast shadows' blue-to-red ratio rises over the lit wall's; in the default look it stays."""
+    tints = np.array([drawn_look(seed).lighting.ambient_bgr for seed in range(1, 30)])
+    assert np.abs(tints - 1.0).max() <= 0.08 and np.abs(tints - 1.0).max(axis=1).min() > 0.0
+    assert drawn_look(1).lighting.ambient_bgr[0] > 1.05 > 1.0 > 0.95 > drawn_look(1).lighting.ambient_bgr[2]
+    opts = dict(motion="reach", seed=0, noise=0.0, flicker=0.0, width=320, height=240, background_frames=3)
+    opts.update(hold_s=0.2, seconds=1.0)
+    for look, shift in ((0, False), (1, True)):
+        on, off = (make_sequence(SynthOptions(look=look, shadows=s, **opts)) for s in (True, False))
+        i = on.motion_start_frame
+        a, b = on.render(i).astype(float), off.render(i).astype(float)
+        shadow = (b.sum(axis=2) - a.sum(axis=2) > 60) & (a.min(axis=2) > 20)
+        assert shadow.sum() > 100
+        ratio = np.median((a[shadow, 0] / a[shadow, 2]) / (b[shadow, 0] / b[shadow, 2]))
+        assert ratio > 1.03 if shift else abs(ratio - 1.0) < 0.01

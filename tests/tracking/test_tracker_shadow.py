@@ -6,6 +6,7 @@ import argparse
 
 import cv2
 import numpy as np
+import pytest
 from painted import noisy, painted_arm
 
 from armtrack.cli.tracker_options import (
@@ -13,6 +14,7 @@ from armtrack.cli.tracker_options import (
     add_tracker_arguments,
     tracker_options_from_args,
 )
+from armtrack.errors import UserError
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
 from armtrack.geometry.setup import Setup, StartPose
 from armtrack.io.setup import paper_camera
@@ -80,3 +82,10 @@ def test_the_command_line_sets_the_shadow_test() -> None:
     assert TrackerOptions().shadow_arm_share is None
     assert chosen("--shadows", "auto") == (True, AUTO_SHADOW_ARM_SHARE)
     assert chosen("--shadows", "off")[0] is False and chosen("--no-shadows")[0] is False
+
+    def chroma(*args: str) -> float:
+        return tracker_options_from_args(parser.parse_args(list(args))).background.shadow_chroma_rel
+
+    assert chroma() == 0.04 and chroma("--shadow-chroma", "0.1") == 0.1
+    with pytest.raises(UserError, match="shadow-chroma"):
+        tracker_options_from_args(parser.parse_args(["--shadow-chroma", "-0.1"]))

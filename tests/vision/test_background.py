@@ -122,9 +122,9 @@ def _ycc_frame(ycc: np.ndarray, rng: np.random.Generator, noise: float) -> np.nd
 @pytest.mark.parametrize("window, arm_kept", [(1, False), (5, True)])
 def test_noisy_camera_shadow_test_averages_over_a_window(window: int, arm_kept: bool) -> None:
     """With chroma noise of 6 grey levels, a patch whose chroma departs from the shaded
-    background by 16 levels passes the per-pixel shadow test (tolerance 6 + 4 sigma = 30) and is
-    eaten; averaged over 5x5 pixels (tolerance 6 + 4 sigma / 5) it stays foreground. A real
-    shadow is suppressed either way."""
+    background by 16 levels passes the per-pixel shadow test (tolerance 4 sigma plus 4 % of its
+    luminance, 28 levels) and is eaten; averaged over 5x5 pixels (4 sigma / 5 plus 4 %, 9 levels)
+    it stays foreground. A real shadow is suppressed either way."""
     rng = np.random.default_rng(5)
     scene = np.zeros((60, 120, 3))
     scene[...] = (160.0, 140.0, 120.0)  # Y, Cr, Cb: chroma offsets +12, -8 from neutral
@@ -155,7 +155,12 @@ def test_shadow_window_must_be_odd() -> None:
             BackgroundOptions(shadow_window_px=bad)
 
 
-def test_clean_camera_shadow_test_is_per_pixel() -> None:
+#: The shadow test until the nineteenth session: averaged only where the camera is noisy, with a
+#: fixed tolerance of 6 levels on top of the noise's.
+NOISY_ONLY = dict(shadow_average="noisy", shadow_chroma_tol=6.0, shadow_chroma_rel=0.0)
+
+
+def test_clean_camera_shadow_test_is_per_pixel_where_only_noisy_pixels_are_averaged() -> None:
     """At the chroma's noise floor nothing is averaged: the window changes no pixel."""
     rng = np.random.default_rng(6)
     base, frames = _frames(rng, noise=1.0)
@@ -168,7 +173,7 @@ def test_clean_camera_shadow_test_is_per_pixel() -> None:
         learner = BackgroundLearner()
         for f in frames:
             learner.add(f)
-        model = learner.model(BackgroundOptions(shadow_window_px=window))
+        model = learner.model(BackgroundOptions(shadow_window_px=window, **NOISY_ONLY))
         assert model._shadow_averaged is None
         masks.append(foreground_mask(model, frame)[0])
     assert masks[0][30:50, 40:70].mean() > 0.95 and masks[0][12:28, 12:38].mean() < 0.05
@@ -183,12 +188,47 @@ def test_a_stray_noisy_pixel_does_not_switch_averaging_on() -> None:
         g = f.copy()
         g[30, 40] = rng.integers(0, 255, 3)  # one flickering pixel
         learner.add(g)
-    assert learner.model(BackgroundOptions(shadow_window_px=5))._shadow_averaged is None
+    assert learner.model(BackgroundOptions(shadow_window_px=5, **NOISY_ONLY))._shadow_averaged is None
     # a noisy region does
     learner = BackgroundLearner()
     for f in frames:
         g = f.copy()
         g[10:30, 10:30] = np.clip(g[10:30, 10:30] + rng.normal(0, 8.0, (20, 20, 3)), 0, 255)
         learner.add(g)
-    averaged = learner.model(BackgroundOptions(shadow_window_px=5))._shadow_averaged
+    averaged = learner.model(BackgroundOptions(shadow_window_px=5, **NOISY_ONLY))._shadow_averaged
     assert averaged is not None and averaged[12:28, 12:28].all() and not averaged[40:, 50:].any()
+
+
+def test_a_dark_sleeve_is_kept_by_the_averaged_relative_test_and_a_tinted_shadow_is_not() -> None:
+    """A warm grey wall (Y 170) with a shadow (ratio 0.55) whose chroma the ambient light's tint
+    shifts by 2 % of its luminance, and a dark sleeve (Y 70, ratio 0.41) whose chroma departs
+    from the shaded wall's by 7 levels. A fixed tolerance of 6 + 4 sigma per pixel takes the
+    sleeve for shadow; averaged over 5x5 pixels with a tolerance of 4 % of the pixel's
+    luminance (4 sigma / 5 for the noise; the defaults) it stays foreground, and the shadow is
+    still one."""
+    rng = np.random.default_rng(8)
+    scene = np.zeros((60, 120, 3))
+    scene[...] = (170.0, 134.0, 124.0)  # Y, Cr, Cb: chroma offsets +6, -4
+    frames = [_ycc_frame(scene, rng, 1.5) for _ in range(40)]
+    frame = scene.copy()
+    q = 0.55
+    frame[10:50, 10:50] = (170.0 * q, 128 + 6 * q, 128 - 4 * q + 0.02 * 170.0 * q)  # the shadow
+    q = 70.0 / 170.0
+    frame[10:50, 70:110] = (70.0, 128 + 6 * q, 128 - 4 * q + 7.0)  # the sleeve
+    image = _ycc_frame(frame, rng, 1.5)
+    fixed = BackgroundOptions(gain_compensation=False, **NOISY_ONLY)
+    relative = BackgroundOptions(gain_compensation=False)
+    defaults = (relative.shadow_chroma_tol, relative.shadow_chroma_rel, relative.shadow_average)
+    assert defaults == (0.0, 0.04, "always")
+    masks = {}
+    for name, options in (("fixed", fixed), ("relative", relative)):
+        learner = BackgroundLearner()
+        for f in frames:
+            learner.add(f)
+        masks[name] = foreground_mask(learner.model(options), image)[0]
+    for mask in masks.values():
+        assert mask[14:46, 14:46].mean() < 0.05  # the shadow is background either way
+    assert masks["fixed"][14:46, 74:106].mean() < 0.2
+    assert masks["relative"][14:46, 74:106].mean() > 0.95
+    # the mean is over the shadow candidates only: the sleeve's edge keeps its full departure
+    assert masks["relative"][14:46, 70].mean() > 0.9

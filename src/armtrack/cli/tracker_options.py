@@ -43,8 +43,15 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         "--shadow-window",
         type=int,
         default=bg.shadow_window_px,
-        help="pixels (side of a square) over which a noisy camera's chroma is averaged in the shadow test "
-        "(1: per pixel)",
+        help="pixels (side of a square) over which the chroma is averaged in the shadow test (1: per pixel)",
+    )
+    g.add_argument(
+        "--shadow-chroma",
+        type=float,
+        default=bg.shadow_chroma_rel,
+        help="how far a shadow's chroma may depart from the background's, as a share of its luminance "
+        "(the ambient light's tint; more for sunlight with blue sky, less for a dark sleeve before a "
+        "pale wall)",
     )
     g.add_argument(
         "--levels",
@@ -106,6 +113,8 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
         raise UserError("--points-per-edge and --samples-across must be at least 1")
     if not 1 <= args.shadow_window <= 31 or args.shadow_window % 2 == 0:
         raise UserError(f"--shadow-window must be an odd number of pixels, 1 to 31, got {args.shadow_window}")
+    if not 0.0 <= args.shadow_chroma <= 1.0:
+        raise UserError(f"--shadow-chroma must be a share of the luminance, 0 to 1, got {args.shadow_chroma}")
     n = args.samples_across
     offsets = tuple(float(k - (n - 1) / 2.0) for k in range(n))
     return replace(
@@ -117,6 +126,7 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             shadow_suppression=not (args.no_shadows or args.shadows == "off"),
             gain_compensation=not args.no_gain,
             shadow_window_px=args.shadow_window,
+            shadow_chroma_rel=args.shadow_chroma,
         ),
         measurement=replace(_DEFAULT.measurement, points_per_edge=args.points_per_edge, offsets=offsets),
         dynamics=replace(

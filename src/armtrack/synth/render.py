@@ -125,7 +125,7 @@ class Renderer:
         diffuse = self.look.lighting.diffuse * ndotl * falloff
         if visible is not None:
             diffuse = diffuse * visible
-        amb = 255.0 * albedo * self.look.lighting.ambient
+        amb = 255.0 * albedo * self.look.lighting.ambient * np.asarray(self.look.lighting.ambient_bgr)
         dif = 255.0 * albedo * diffuse[:, None]
         return amb, dif
 

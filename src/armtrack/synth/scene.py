@@ -40,11 +40,14 @@ SHOULDER_HEIGHT_M = 1.42
 
 @dataclass(frozen=True)
 class Lighting:
-    """A point light (position relative to the shoulder, metres) plus ambient light."""
+    """A point light (position relative to the shoulder, metres) plus ambient light, the
+    ambient's colour relative to the light's as BGR factors (light bounced off the room's walls
+    is seldom the lamp's own colour, so a shadow's chroma is not quite the lit surface's)."""
 
     light_rel: tuple[float, float, float] = (1.7, 1.1, 1.4)
     ambient: float = 0.36
     diffuse: float = 0.78
+    ambient_bgr: tuple[float, float, float] = (1.0, 1.0, 1.0)
 
 
 #: Skin albedos (BGR, 0..1) from light to dark, between which :func:`drawn_look` picks.
@@ -101,11 +104,13 @@ def drawn_look(seed: int) -> Look:
     side = hsv(rng.uniform(), rng.uniform(0.0, 0.35), rng.uniform(0.45, 0.92))
     floor = hsv(rng.uniform(), rng.uniform(0.1, 0.6), rng.uniform(0.2, 0.7))
     ambient = float(rng.uniform(0.2, 0.5))
-    lighting = Lighting(
-        light_rel=(float(rng.uniform(1.0, 2.5)), float(rng.uniform(-1.6, 1.6)), float(rng.uniform(0.4, 2.0))),
-        ambient=ambient,
-        diffuse=float(rng.uniform(0.95, 1.25) - ambient),
-    )
+    light_rel = (float(rng.uniform(1.0, 2.5)), float(rng.uniform(-1.6, 1.6)), float(rng.uniform(0.4, 2.0)))
+    diffuse = float(rng.uniform(0.95, 1.25) - ambient)
+    # the ambient cooler or warmer than the lamp, a little greener or more magenta (drawn last,
+    # so that the draws above are those of the looks without it)
+    cool, green = float(rng.uniform(-0.08, 0.08)), float(rng.uniform(-0.03, 0.03))
+    tint = (1.0 + cool, 1.0 + green, 1.0 - cool)
+    lighting = Lighting(light_rel=light_rel, ambient=ambient, diffuse=diffuse, ambient_bgr=tint)
     return Look((shirt, skin, trousers, hair, shoes, sleeve), back, side, floor, lighting)
 
 

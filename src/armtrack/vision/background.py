@@ -9,7 +9,10 @@ conversion and one ``cv2.inRange``.
 Two additions for real cameras, both optional: a global gain estimate (auto exposure and
 flicker scale every pixel's luminance alike), and shadow suppression (a shadow darkens a pixel
 but keeps its chromaticity, so a darker pixel whose chroma offsets shrink by the same factor
-is background).
+is background). The shadow test averages the chroma departures over a few pixels, which
+shrinks the camera's noise, and allows a departure in proportion to the pixel's brightness
+(the ambient light that lights a shadow is seldom quite the lamp's colour): a fixed tolerance
+wide enough for the noise took a dark, grey or skin-coloured arm for a shadow.
 """
 
 from __future__ import annotations
@@ -41,16 +44,28 @@ class BackgroundOptions:
     shadow_suppression: bool = True
     #: Luminance ratios (frame / background) that a shadow can have.
     shadow_ratio: tuple[float, float] = (0.35, 0.97)
-    #: Allowed chroma departure of a shadow pixel, grey levels after scaling by the ratio.
-    shadow_chroma_tol: float = 6.0
+    #: Allowed chroma departure of a shadow pixel, grey levels after scaling by the ratio, on
+    #: top of ``t_chroma`` times the (averaged) departure's noise ...
+    shadow_chroma_tol: float = 0.0
+    #: ... and this much more per grey level of the pixel's luminance: a shadow is lit by the
+    #: room's ambient light alone, whose colour is seldom the lamp's, and that shifts its chroma
+    #: in proportion to its brightness (a fixed tolerance, 6 levels until the nineteenth
+    #: session, took a dark sleeve whole for shadow).
+    shadow_chroma_rel: float = 0.04
     #: Side of the square window over which the chroma departures are averaged before they are
     #: tested (1: per pixel). Shadows are wide and smooth, so averaging shrinks the pixels'
     #: noise (and with it the tolerance) while a limb's own colour stays as far off as it was.
     shadow_window_px: int = 5
+    #: Where the departures are averaged: ``always``, everywhere; ``noisy``, only where the
+    #: camera's chroma is noisy (its spread above 1.5 times the floor, over whole regions), as
+    #: until the nineteenth session (per pixel elsewhere, with a wide ``shadow_chroma_tol``).
+    shadow_average: str = "always"
 
     def __post_init__(self) -> None:
         if self.shadow_window_px < 1 or self.shadow_window_px % 2 == 0:
             raise ValueError(f"shadow_window_px must be an odd number >= 1, got {self.shadow_window_px}")
+        if self.shadow_average not in ("noisy", "always"):
+            raise ValueError(f"shadow_average must be 'noisy' or 'always', got {self.shadow_average!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,6 +95,8 @@ class BackgroundModel:
     _shadow_tol: F32Array
     #: Where the shadow test averages the chroma departures (None: nowhere).
     _shadow_averaged: NDArray[np.bool_] | None = None
+    #: The chroma's standard deviation (the larger of Cr's and Cb's), (H, W).
+    _chroma_sigma: F32Array | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -144,10 +161,13 @@ def build_model(
     # averaged over the window and their noise falls with its side; elsewhere they stay per pixel
     window = options.shadow_window_px
     chroma_sigma = np.maximum(sigma32[..., 1], sigma32[..., 2])
-    averaged = chroma_sigma > _NOISY * options.min_sigma_chroma
-    # a noisy camera is noisy over whole regions: a stray pixel (a flickering edge) is not one
-    opened = cv2.morphologyEx(averaged.astype(np.uint8), cv2.MORPH_OPEN, np.ones((window, window), np.uint8))
-    averaged = np.asarray(opened, dtype=bool)
+    if options.shadow_average == "always":
+        averaged = np.ones(chroma_sigma.shape, dtype=bool)
+    else:
+        averaged = chroma_sigma > _NOISY * options.min_sigma_chroma
+        # a noisy camera is noisy over whole regions: a stray pixel (a flickering edge) is not one
+        kernel = np.ones((window, window), np.uint8)
+        averaged = np.asarray(cv2.morphologyEx(averaged.astype(np.uint8), cv2.MORPH_OPEN, kernel), dtype=bool)
     noise = np.where(averaged, chroma_sigma / window, chroma_sigma)
     shadow_tol = options.shadow_chroma_tol + options.t_chroma * noise
     return BackgroundModel(
@@ -163,6 +183,7 @@ def build_model(
         chroma_offset,
         shadow_tol.astype(np.float32),
         averaged if window > 1 and averaged.any() else None,
+        chroma_sigma,
     )
 
 
@@ -278,49 +299,32 @@ def _suppress_shadows(
     """Set to 0 the foreground pixels of ``mask`` (in place) that are explained as a shadow."""
     x0, y0, x1, y1 = roi
     lo, hi = model.options.shadow_ratio
+    rel = float(model.options.shadow_chroma_rel)
     averaged = model._shadow_averaged
     if averaged is None or not averaged[y0:y1, x0:x1].any():
         # per pixel, in one pass over the foreground pixels only
         inv_luma, offset = model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1]
-        _clear_shadows(mask, ycc, inv_luma, offset, model._shadow_tol[y0:y1, x0:x1], float(lo), float(hi))
+        tol = model._shadow_tol[y0:y1, x0:x1]
+        _clear_shadows(mask, ycc, inv_luma, offset, tol, rel, float(lo), float(hi))
     elif mask.any():
-        mask[_shadow(model, ycc, roi, mask) == 1] = 0
-
-
-def _shadow(model: BackgroundModel, ycc: U8Array, roi: tuple[int, int, int, int], mask: U8Array) -> U8Array:
-    """1 where a foreground pixel is explained as a shadow of the background, where the model
-    averages the test somewhere in the rectangle (elsewhere :func:`_clear_shadows` does it)."""
-    x0, y0, x1, y1 = roi
-    opts = model.options
-    lo, hi = opts.shadow_ratio
-    err, ratio = _shadow_departure(ycc, model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1])
-    averaged = model._shadow_averaged
-    if averaged is not None:  # and averaged somewhere in the rectangle: see _suppress_shadows
-        # the mean over the window's shadow candidates only: a limb's pixel beside the plain
-        # background keeps its full departure rather than one diluted by the background's zeros
-        window = (opts.shadow_window_px, opts.shadow_window_px)
-        cand = ((mask == 1) & (ratio >= lo) & (ratio <= hi)).astype(np.float32)
-        edge = cv2.BORDER_REPLICATE
-        total = np.asarray(cv2.blur(err * cand[..., None], window, borderType=edge), np.float32)
-        count = np.asarray(cv2.blur(cand, window, borderType=edge), np.float32)
-        mean_err = total / np.maximum(count, 1e-6)[..., None]
-        err = np.where(averaged[y0:y1, x0:x1, None], mean_err, err)
-    return _shadow_test(err, ratio, mask, model._shadow_tol[y0:y1, x0:x1], float(lo), float(hi))
-
-
-@njit(cache=True, nogil=True)
-def _shadow_departure(ycc: U8Array, inv_luma: F32Array, chroma_offset: F32Array) -> tuple[F32Array, F32Array]:
-    """Per pixel: the chroma departures (h, w, 2) from the background's chroma scaled by the
-    luminance ratio (a shadow's chroma offsets from neutral shrink with its light), and that
-    ratio (h, w)."""
-    h, w = inv_luma.shape
-    err = np.empty((h, w, 2), dtype=np.float32)
-    ratio = np.empty((h, w), dtype=np.float32)
-    for r in range(h):
-        for c in range(w):
-            ratio[r, c] = _ratio(ycc, inv_luma, r, c)
-            err[r, c, 0], err[r, c, 1] = _departures(ycc, chroma_offset, r, c, ratio[r, c])
-    return err, ratio
+        opts = model.options
+        inv_luma, offset = model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1]
+        window = opts.shadow_window_px
+        if opts.shadow_average == "always":
+            assert model._chroma_sigma is not None
+            sigma = model._chroma_sigma[y0:y1, x0:x1]
+            tol0, t_c = float(opts.shadow_chroma_tol), float(opts.t_chroma)
+            limits = (tol0, t_c, rel, float(lo), float(hi))
+            vals = _similar_candidates(mask, ycc, inv_luma, offset, sigma, *limits)
+            # the window's departures, count and summed squared departures (a box filter's
+            # means: the box's area cancels in every ratio of them)
+            box = (window, window)
+            means = np.asarray(cv2.blur(vals, box, borderType=cv2.BORDER_CONSTANT), dtype=np.float32)
+            _clear_similar(mask, ycc, inv_luma, vals, means, sigma, *limits, window // 2)
+        else:
+            tol, where = model._shadow_tol[y0:y1, x0:x1], averaged[y0:y1, x0:x1]
+            limits = (rel, float(lo), float(hi))
+            _clear_shadows_averaged(mask, ycc, inv_luma, offset, tol, where, *limits, window)
 
 
 @njit(cache=True, nogil=True)
@@ -345,32 +349,19 @@ def _is_shadow(q: float, e0: float, e1: float, tol: float, lo: float, hi: float)
 
 
 @njit(cache=True, nogil=True)
-def _shadow_test(
-    err: F32Array, ratio: F32Array, mask: U8Array, tol: F32Array, lo: float, hi: float
-) -> U8Array:
-    """1 where a foreground pixel is darker than the background within the shadow's ratios and
-    its (averaged) chroma departures are within the tolerance."""
-    h, w = mask.shape
-    out = np.zeros((h, w), dtype=np.uint8)
-    for r in range(h):
-        for c in range(w):
-            if mask[r, c] == 1 and _is_shadow(ratio[r, c], err[r, c, 0], err[r, c, 1], tol[r, c], lo, hi):
-                out[r, c] = 1
-    return out
-
-
-@njit(cache=True, nogil=True)
 def _clear_shadows(
     mask: U8Array,
     ycc: U8Array,
     inv_luma: F32Array,
     chroma_offset: F32Array,
     tol: F32Array,
+    rel: float,
     lo: float,
     hi: float,
 ) -> None:
-    """:func:`_shadow_departure` and :func:`_shadow_test` in one pass, for the per-pixel test:
-    the same arithmetic, on the foreground pixels only, clearing shadows in ``mask`` in place."""
+    """The shadow test per pixel, on the foreground pixels only: clears in ``mask`` (in place)
+    those darker than the background within the shadow's ratios whose chroma departures are
+    within the tolerance (``tol`` plus ``rel`` times the pixel's luminance)."""
     h, w = mask.shape
     for r in range(h):
         for c in range(w):
@@ -380,5 +371,178 @@ def _clear_shadows(
             if not lo <= q <= hi:  # the departures are read only where the ratio can be a shadow's
                 continue
             e0, e1 = _departures(ycc, chroma_offset, r, c, q)
-            if _is_shadow(q, e0, e1, tol[r, c], lo, hi):
+            if _is_shadow(q, e0, e1, tol[r, c] + rel * np.float32(ycc[r, c, 0]), lo, hi):
+                mask[r, c] = 0
+
+
+@njit(cache=True, nogil=True)
+def _shadow_candidates(
+    mask: U8Array, ycc: U8Array, inv_luma: F32Array, chroma_offset: F32Array, lo: float, hi: float
+) -> F32Array:
+    """The shadow candidates (foreground pixels whose ratio can be a shadow's): their chroma
+    departures and a 1, (h, w, 3); zeros elsewhere."""
+    h, w = mask.shape
+    vals = np.zeros((h, w, 3), dtype=np.float32)
+    for r in range(h):
+        for c in range(w):
+            if mask[r, c] != 1:
+                continue
+            q = _ratio(ycc, inv_luma, r, c)
+            if lo <= q <= hi:
+                e0, e1 = _departures(ycc, chroma_offset, r, c, q)
+                vals[r, c, 0], vals[r, c, 1], vals[r, c, 2] = e0, e1, 1.0
+    return vals
+
+
+@njit(cache=True, nogil=True)
+def _clear_averaged(
+    mask: U8Array,
+    ycc: U8Array,
+    inv_luma: F32Array,
+    vals: F32Array,
+    means: F32Array,
+    tol: F32Array,
+    averaged: NDArray[np.bool_],
+    rel: float,
+    lo: float,
+    hi: float,
+) -> None:
+    """The shadow test on the candidates ``vals`` (:func:`_shadow_candidates`), with their
+    departures averaged over the window (``means``: ``vals`` box-filtered) where ``averaged``;
+    clears the shadows in ``mask`` in place."""
+    h, w = mask.shape
+    for r in range(h):
+        for c in range(w):
+            if vals[r, c, 2] == 0.0:
+                continue  # not a candidate: nothing to clear
+            if averaged[r, c]:
+                # the mean over the window's candidates: sums over count, the box's area cancels
+                e0, e1 = means[r, c, 0] / means[r, c, 2], means[r, c, 1] / means[r, c, 2]
+            else:
+                e0, e1 = vals[r, c, 0], vals[r, c, 1]
+            q = _ratio(ycc, inv_luma, r, c)
+            if _is_shadow(q, e0, e1, tol[r, c] + rel * np.float32(ycc[r, c, 0]), lo, hi):
+                mask[r, c] = 0
+
+
+def _clear_shadows_averaged(
+    mask: U8Array,
+    ycc: U8Array,
+    inv_luma: F32Array,
+    chroma_offset: F32Array,
+    tol: F32Array,
+    averaged: NDArray[np.bool_],
+    rel: float,
+    lo: float,
+    hi: float,
+    window: int,
+) -> None:
+    """The shadow test with the chroma departures averaged, where ``averaged``, over the square
+    window of side ``window`` around each pixel: the mean over the window's shadow candidates
+    only, within the rectangle, so that a limb's pixel beside the plain background keeps its
+    full departure rather than one diluted by the background's zeros. Clears the shadows in
+    ``mask`` in place."""
+    vals = _shadow_candidates(mask, ycc, inv_luma, chroma_offset, lo, hi)
+    means = np.asarray(cv2.blur(vals, (window, window), borderType=cv2.BORDER_CONSTANT), dtype=np.float32)
+    _clear_averaged(mask, ycc, inv_luma, vals, means, tol, averaged, rel, lo, hi)
+
+
+#: Neighbours whose departures differ from a pixel's by more than this many of its chroma's
+#: standard deviations (in either channel) are left out of its mean: so that, where the arm lies
+#: against its own shadow, neither's pixels are averaged into the other's.
+_SIMILAR = 3.0
+#: A window whose candidates' departures vary by more than this many times the noise's
+#: variance holds two kinds of pixel (their variance is the noise's where they are alike).
+_SPREAD = 2.0
+
+
+@njit(cache=True, nogil=True)
+def _similar_candidates(
+    mask: U8Array,
+    ycc: U8Array,
+    inv_luma: F32Array,
+    chroma_offset: F32Array,
+    sigma: F32Array,
+    tol: float,
+    t_chroma: float,
+    rel: float,
+    lo: float,
+    hi: float,
+) -> F32Array:
+    """The shadow candidates of :func:`_clear_similar`, (h, w, 4): each one's chroma departures,
+    a 1 and the departures' summed squares; zeros elsewhere. A candidate is a foreground pixel
+    whose ratio can be a shadow's and whose own departure is not so far off that no mean over
+    neighbours like it (within ``_SIMILAR`` standard deviations) could be within the tolerance
+    (a coloured shirt: most of the body's pixels, which then cost nothing more)."""
+    h, w = mask.shape
+    vals = np.zeros((h, w, 4), dtype=np.float32)
+    for r in range(h):
+        for c in range(w):
+            if mask[r, c] != 1:
+                continue
+            q = _ratio(ycc, inv_luma, r, c)
+            if not lo <= q <= hi:
+                continue
+            e0, e1 = _departures(ycc, chroma_offset, r, c, q)
+            reach = tol + (t_chroma + _SIMILAR) * sigma[r, c] + rel * np.float32(ycc[r, c, 0])
+            if abs(e0) <= reach and abs(e1) <= reach:
+                vals[r, c, 0], vals[r, c, 1], vals[r, c, 2], vals[r, c, 3] = e0, e1, 1.0, e0 * e0 + e1 * e1
+    return vals
+
+
+@njit(cache=True, nogil=True)
+def _clear_similar(
+    mask: U8Array,
+    ycc: U8Array,
+    inv_luma: F32Array,
+    vals: F32Array,
+    means: F32Array,
+    sigma: F32Array,
+    tol: float,
+    t_chroma: float,
+    rel: float,
+    lo: float,
+    hi: float,
+    half: int,
+) -> None:
+    """The shadow test with each candidate's departures (``vals``, :func:`_shadow_candidates`)
+    averaged over the candidates of the square window of side ``2 half + 1`` around it whose
+    departures are like its own (a sigma filter: within ``_SIMILAR`` standard deviations); the
+    tolerance is ``tol`` plus ``t_chroma`` times the mean's noise (``sigma`` over the root of the
+    count) plus ``rel`` times the pixel's luminance. Where the window's candidates spread no more
+    than noise does (``means``, ``vals`` box-filtered, tells), all of them are alike and their
+    plain mean is taken; the neighbours are looked at one by one only where they spread more
+    (an edge between two kinds of pixel).
+    Clears the shadows in ``mask`` in place."""
+    h, w = mask.shape
+    area = (2 * half + 1) ** 2
+    for r in range(h):
+        r0, r1 = max(r - half, 0), min(r + half + 1, h)
+        for c in range(w):
+            if vals[r, c, 2] == 0.0:
+                continue  # not a candidate: nothing to clear
+            noise2 = sigma[r, c] * sigma[r, c]
+            count = means[r, c, 2]
+            m0, m1 = means[r, c, 0] / count, means[r, c, 1] / count
+            spread = means[r, c, 3] / count - m0 * m0 - m1 * m1  # both channels' variances summed
+            n = count * area
+            if spread > 2.0 * _SPREAD * noise2:
+                c0, c1 = max(c - half, 0), min(c + half + 1, w)
+                e0, e1 = vals[r, c, 0], vals[r, c, 1]
+                near = _SIMILAR * sigma[r, c]
+                s0 = s1 = 0.0
+                k = 0
+                for rr in range(r0, r1):
+                    for cc in range(c0, c1):
+                        if vals[rr, cc, 2] == 0.0:
+                            continue
+                        d0, d1 = vals[rr, cc, 0], vals[rr, cc, 1]
+                        if abs(d0 - e0) <= near and abs(d1 - e1) <= near:
+                            s0 += d0
+                            s1 += d1
+                            k += 1
+                m0, m1, n = s0 / k, s1 / k, float(k)
+            allowed = tol + t_chroma * sigma[r, c] / np.sqrt(max(n, 1.0)) + rel * np.float32(ycc[r, c, 0])
+            q = _ratio(ycc, inv_luma, r, c)
+            if _is_shadow(q, np.float32(m0), np.float32(m1), allowed, lo, hi):
                 mask[r, c] = 0
