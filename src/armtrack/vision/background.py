@@ -323,8 +323,8 @@ def _suppress_shadows(
             _clear_similar(mask, ycc, inv_luma, vals, means, sigma, *limits, window // 2)
         else:
             tol, where = model._shadow_tol[y0:y1, x0:x1], averaged[y0:y1, x0:x1]
-            limits = (rel, float(lo), float(hi))
-            _clear_shadows_averaged(mask, ycc, inv_luma, offset, tol, where, *limits, window)
+            ratios = (float(lo), float(hi))
+            _clear_shadows_averaged(mask, ycc, inv_luma, offset, tol, where, rel, *ratios, window)
 
 
 @njit(cache=True, nogil=True)
@@ -544,5 +544,6 @@ def _clear_similar(
                 m0, m1, n = s0 / k, s1 / k, float(k)
             allowed = tol + t_chroma * sigma[r, c] / np.sqrt(max(n, 1.0)) + rel * np.float32(ycc[r, c, 0])
             q = _ratio(ycc, inv_luma, r, c)
-            if _is_shadow(q, np.float32(m0), np.float32(m1), allowed, lo, hi):
+            # the means rounded to float32 as the departures are
+            if _is_shadow(q, float(np.float32(m0)), float(np.float32(m1)), allowed, lo, hi):
                 mask[r, c] = 0
