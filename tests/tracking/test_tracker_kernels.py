@@ -22,7 +22,7 @@ def test_no_kernel_is_compiled_while_tracking(window: int) -> None:
     options = TrackerOptions()
     options = replace(options, background=replace(options.background, shadow_window_px=window))
     tracker = Tracker(seq.setup, options)
-    averaged = [background._similar_candidates, background._clear_similar]
+    averaged = [background._shadow_candidates, background._clear_similar]
     shadow_test = averaged if window > 1 else [background._clear_shadows]
     kernels = [
         contour_kernel,

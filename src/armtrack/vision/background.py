@@ -315,7 +315,7 @@ def _suppress_shadows(
             sigma = model._chroma_sigma[y0:y1, x0:x1]
             tol0, t_c = float(opts.shadow_chroma_tol), float(opts.t_chroma)
             limits = (tol0, t_c, rel, float(lo), float(hi))
-            vals = _similar_candidates(mask, ycc, inv_luma, offset, sigma, *limits)
+            vals = _shadow_candidates(mask, ycc, inv_luma, offset, sigma, *limits)
             # the window's departures, count and summed squared departures (a box filter's
             # means: the box's area cancels in every ratio of them)
             box = (window, window)
@@ -376,25 +376,6 @@ def _clear_shadows(
 
 
 @njit(cache=True, nogil=True)
-def _shadow_candidates(
-    mask: U8Array, ycc: U8Array, inv_luma: F32Array, chroma_offset: F32Array, lo: float, hi: float
-) -> F32Array:
-    """The shadow candidates (foreground pixels whose ratio can be a shadow's): their chroma
-    departures and a 1, (h, w, 3); zeros elsewhere."""
-    h, w = mask.shape
-    vals = np.zeros((h, w, 3), dtype=np.float32)
-    for r in range(h):
-        for c in range(w):
-            if mask[r, c] != 1:
-                continue
-            q = _ratio(ycc, inv_luma, r, c)
-            if lo <= q <= hi:
-                e0, e1 = _departures(ycc, chroma_offset, r, c, q)
-                vals[r, c, 0], vals[r, c, 1], vals[r, c, 2] = e0, e1, 1.0
-    return vals
-
-
-@njit(cache=True, nogil=True)
 def _clear_averaged(
     mask: U8Array,
     ycc: U8Array,
@@ -407,7 +388,7 @@ def _clear_averaged(
     lo: float,
     hi: float,
 ) -> None:
-    """The shadow test on the candidates ``vals`` (:func:`_shadow_candidates`), with their
+    """The shadow test on the candidates ``vals`` (:func:`_shadow_candidates`, all of them), with their
     departures averaged over the window (``means``: ``vals`` box-filtered) where ``averaged``;
     clears the shadows in ``mask`` in place."""
     h, w = mask.shape
@@ -442,7 +423,9 @@ def _clear_shadows_averaged(
     only, within the rectangle, so that a limb's pixel beside the plain background keeps its
     full departure rather than one diluted by the background's zeros. Clears the shadows in
     ``mask`` in place."""
-    vals = _shadow_candidates(mask, ycc, inv_luma, chroma_offset, lo, hi)
+    # every candidate (an infinite reach), whatever its departure
+    no_sigma = np.zeros(mask.shape, np.float32)
+    vals = _shadow_candidates(mask, ycc, inv_luma, chroma_offset, no_sigma, np.inf, 0.0, 0.0, lo, hi)
     means = np.asarray(cv2.blur(vals, (window, window), borderType=cv2.BORDER_CONSTANT), dtype=np.float32)
     _clear_averaged(mask, ycc, inv_luma, vals, means, tol, averaged, rel, lo, hi)
 
@@ -457,7 +440,7 @@ _SPREAD = 2.0
 
 
 @njit(cache=True, nogil=True)
-def _similar_candidates(
+def _shadow_candidates(
     mask: U8Array,
     ycc: U8Array,
     inv_luma: F32Array,
@@ -469,11 +452,12 @@ def _similar_candidates(
     lo: float,
     hi: float,
 ) -> F32Array:
-    """The shadow candidates of :func:`_clear_similar`, (h, w, 4): each one's chroma departures,
-    a 1 and the departures' summed squares; zeros elsewhere. A candidate is a foreground pixel
-    whose ratio can be a shadow's and whose own departure is not so far off that no mean over
-    neighbours like it (within ``_SIMILAR`` standard deviations) could be within the tolerance
-    (a coloured shirt: most of the body's pixels, which then cost nothing more)."""
+    """The shadow candidates, (h, w, 4): each one's chroma departures, a 1 and the departures'
+    summed squares; zeros elsewhere. A candidate is a foreground pixel whose ratio can be a
+    shadow's and whose own departure is not so far off that no mean over neighbours like it
+    (within ``_SIMILAR`` standard deviations) could be within :func:`_clear_similar`'s tolerance
+    (a coloured shirt: most of the body's pixels, which then cost nothing more); with ``tol``
+    infinite, every foreground pixel of a shadow's ratio."""
     h, w = mask.shape
     vals = np.zeros((h, w, 4), dtype=np.float32)
     for r in range(h):
