@@ -157,8 +157,10 @@ def build_model(
     sigma32 = sigma.astype(np.float32)
     inv_luma = (1.0 / np.maximum(mean32[..., 0], 1.0)).astype(np.float32)
     chroma_offset = np.ascontiguousarray(mean32[..., 1:] - 128.0)
-    # where the camera is noisy (the chroma's spread well above its floor), the departures are
-    # averaged over the window and their noise falls with its side; elsewhere they stay per pixel
+    # the departures are averaged over the window, and their noise falls with its side: everywhere
+    # (``always``; :func:`_clear_similar` then takes the noise from the count it averaged), or only
+    # where the camera is noisy, the chroma's spread well above its floor (``noisy``; elsewhere
+    # they stay per pixel)
     window = options.shadow_window_px
     chroma_sigma = np.maximum(sigma32[..., 1], sigma32[..., 2])
     if options.shadow_average == "always":
