@@ -1106,7 +1106,8 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     for body in (None, blob):
         blob_end(blob, np.array([4.0, 4.0]), np.array([[1.0, 0.0]]), 0.0, 6.0, body=body)
     # the shadow test, over a whole frame and over a rectangle of one (slices of other layouts),
-    # per pixel (a clean camera) and averaged over a window (a camera with noisy chroma)
+    # with a clean camera's chroma and a noisy one's (the same path where the options average
+    # everywhere, the default; per pixel and averaged where they average only where it is noisy)
     scene = np.full((8, 8, 3), 120, np.uint8)
     shaded = scene.copy()
     shaded[2:6, 2:6] = 60
