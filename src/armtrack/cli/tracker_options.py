@@ -35,7 +35,7 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("on", "off", "auto"),
         default="on",
         help="shadow suppression in the foreground mask: on, off, or auto (on unless it takes more "
-        f"than {AUTO_SHADOW_ARM_SHARE:.0%} of the arm for shadow at the start pose)",
+        f"than {AUTO_SHADOW_ARM_SHARE * 100:.0f}%% of the arm for shadow at the start pose)",  # argparse's %%
     )
     g.add_argument("--no-shadows", action="store_true", help="the same as --shadows off")
     g.add_argument("--no-gain", action="store_true", help="do not compensate global gain/exposure changes")
