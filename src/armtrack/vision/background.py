@@ -200,7 +200,13 @@ def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
     if len(model._grid) < 10:
         return 1.0
     # luminance of the grid's pixels with OpenCV's BGR-to-Y weights (ITU-R BT.601)
-    y_now = frame_bgr[model._grid[:, 0], model._grid[:, 1]] @ _LUMA_BGR
+    rows, cols = model._grid[:, 0], model._grid[:, 1]
+    if frame_bgr.flags.c_contiguous:
+        # one gather along the flat frame: a fifth of the two index arrays' fancy indexing
+        pixels = np.take(frame_bgr.reshape(-1, 3), rows * frame_bgr.shape[1] + cols, axis=0)
+    else:
+        pixels = frame_bgr[rows, cols]
+    y_now = pixels @ _LUMA_BGR
     ratio = y_now / model._grid_luma
     # the person covers part of the grid: the median of the ratios near 1 is the scene's gain
     near = ratio[np.abs(ratio - _median(ratio)) < 0.15]
@@ -322,7 +328,7 @@ def _suppress_shadows(
             # means: the box's area cancels in every ratio of them)
             box = (window, window)
             means = np.asarray(cv2.blur(vals, box, borderType=cv2.BORDER_CONSTANT), dtype=np.float32)
-            _clear_similar(mask, ycc, inv_luma, vals, means, sigma, *limits, window // 2)
+            _clear_similar(mask, ycc, vals, means, sigma, tol0, t_c, rel, window // 2)
         else:
             tol, where = model._shadow_tol[y0:y1, x0:x1], averaged[y0:y1, x0:x1]
             ratios = (float(lo), float(hi))
@@ -480,15 +486,12 @@ def _shadow_candidates(
 def _clear_similar(
     mask: U8Array,
     ycc: U8Array,
-    inv_luma: F32Array,
     vals: F32Array,
     means: F32Array,
     sigma: F32Array,
     tol: float,
     t_chroma: float,
     rel: float,
-    lo: float,
-    hi: float,
     half: int,
 ) -> None:
     """The shadow test with each candidate's departures (``vals``, :func:`_shadow_candidates`)
@@ -498,24 +501,33 @@ def _clear_similar(
     count) plus ``rel`` times the pixel's luminance. Where the window's candidates spread no more
     than noise does (``means``, ``vals`` box-filtered, tells), all of them are alike and their
     plain mean is taken; the neighbours are looked at one by one only where they spread more
-    (an edge between two kinds of pixel).
-    Clears the shadows in ``mask`` in place."""
+    (an edge between two kinds of pixel). A candidate's ratio is a shadow's already.
+    Clears the shadows in ``mask`` in place.
+
+    One division per candidate and the roots of the counts looked up: the chain of divisions
+    and a root was half of this kernel's time."""
     h, w = mask.shape
     area = (2 * half + 1) ** 2
+    # the noise term's factor for each count a window can hold
+    allowance = np.empty(area + 1, dtype=np.float64)
+    allowance[0] = t_chroma
+    for k in range(1, area + 1):
+        allowance[k] = t_chroma / np.sqrt(k)
     for r in range(h):
-        r0, r1 = max(r - half, 0), min(r + half + 1, h)
         for c in range(w):
             if vals[r, c, 2] == 0.0:
                 continue  # not a candidate: nothing to clear
-            noise2 = sigma[r, c] * sigma[r, c]
-            count = means[r, c, 2]
-            m0, m1 = means[r, c, 0] / count, means[r, c, 1] / count
-            spread = means[r, c, 3] / count - m0 * m0 - m1 * m1  # both channels' variances summed
-            n = count * area
-            if spread > 2.0 * _SPREAD * noise2:
+            s = sigma[r, c]
+            count = means[r, c, 2]  # the window's candidates over its area
+            inv = 1.0 / count
+            m0, m1 = means[r, c, 0] * inv, means[r, c, 1] * inv
+            spread = means[r, c, 3] * inv - m0 * m0 - m1 * m1  # both channels' variances summed
+            n = int(count * area + 0.5)
+            if spread > 2.0 * _SPREAD * s * s:
+                r0, r1 = max(r - half, 0), min(r + half + 1, h)
                 c0, c1 = max(c - half, 0), min(c + half + 1, w)
                 e0, e1 = vals[r, c, 0], vals[r, c, 1]
-                near = _SIMILAR * sigma[r, c]
+                near = _SIMILAR * s
                 s0 = s1 = 0.0
                 k = 0
                 for rr in range(r0, r1):
@@ -527,9 +539,8 @@ def _clear_similar(
                             s0 += d0
                             s1 += d1
                             k += 1
-                m0, m1, n = s0 / k, s1 / k, float(k)
-            allowed = tol + t_chroma * sigma[r, c] / np.sqrt(max(n, 1.0)) + rel * np.float32(ycc[r, c, 0])
-            q = _ratio(ycc, inv_luma, r, c)
+                m0, m1, n = s0 / k, s1 / k, k
+            allowed = tol + allowance[n] * s + rel * np.float32(ycc[r, c, 0])
             # the means rounded to float32 as the departures are
-            if _is_shadow(q, float(np.float32(m0)), float(np.float32(m1)), allowed, lo, hi):
+            if abs(np.float32(m0)) <= allowed and abs(np.float32(m1)) <= allowed:
                 mask[r, c] = 0
