@@ -145,7 +145,7 @@ def test_unreadable_source_gives_one_line(scene: Scene) -> None:
 
 def test_video_shorter_than_the_background_period(scene: Scene, capsys: pytest.CaptureFixture[str]) -> None:
     """10 frames, [start] frame 40: nothing can be tracked, so exit 2 with one line (not a track of
-    ``init`` rows), and the track file holds only its header."""
+    ``init`` rows), and no track file is written: an earlier one of the same name stays as it was."""
     short = _write_video(scene.work / "short.mp4", _background(scene, 10))
     assert scene.start == 40
     out = scene.work / "short.csv"
@@ -153,16 +153,22 @@ def test_video_shorter_than_the_background_period(scene: Scene, capsys: pytest.C
     assert code == 2
     line = _one_line(err)
     assert "after 10 frames" in line and "40 frames of empty scene" in line
-    header, rows = _rows(out)
-    assert header[:12] == FORMATS_COLUMNS and rows == []
+    assert not out.exists()
+    out.write_text("an earlier track\n", encoding="utf-8")
+    code, _, err = _run(capsys, str(short), "--setup", str(scene.setup), "--out", str(out))
+    assert code == 2 and out.read_text(encoding="utf-8") == "an earlier track\n"
 
 
 def test_setup_size_differs_from_the_video(scene: Scene, capsys: pytest.CaptureFixture[str]) -> None:
     big = _write_video(scene.work / "big.mp4", [cv2.resize(f, (2 * W, 2 * H)) for f in _background(scene, 5)])
-    code, _, err = _run(capsys, str(big), "--setup", str(scene.setup))
+    kept = scene.work / "kept.csv"
+    kept.write_text("an earlier track\n", encoding="utf-8")
+    code, _, err = _run(capsys, str(big), "--setup", str(scene.setup), "--out", str(kept))
     assert code == 2
     line = _one_line(err)
     assert f"{2 * W}x{2 * H}" in line and f"{W}x{H}" in line
+    # the earlier track of the same name is left as it was
+    assert kept.read_text(encoding="utf-8") == "an earlier track\n"
     # the same for a separate background clip (it used to end in a ValueError traceback)
     code, _, err = _run(capsys, str(scene.dir), "--setup", str(scene.setup), "--background", str(big))
     assert code == 2
@@ -178,6 +184,8 @@ def test_setup_size_differs_from_the_video(scene: Scene, capsys: pytest.CaptureF
         (["--fps", "0"], "--fps must be positive"),
         (["--velocity-damping", "-1"], "--velocity-damping must be zero or positive"),
         (["--accel-density", "0"], "--accel-density must be positive"),
+        (["--accel-density", "inf"], "--accel-density must be positive and finite"),
+        (["--velocity-damping", "inf"], "--velocity-damping must be zero or positive"),
         (["--mirror-check", "-1"], "--mirror-check must be zero (off) or a number of frames"),
     ],
 )
@@ -394,7 +402,64 @@ def replace_start(setup: Setup, frame: int) -> StartPose:
 def test_unwritable_out_and_jsonl_give_one_line(
     scene: Scene, capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
-    for option, target in (("--out", tmp_path), ("--jsonl", tmp_path / "no" / "such" / "x.jsonl")):
-        code, _, err = _run(capsys, str(scene.dir), option, str(target))
-        assert code == 2
-        assert "cannot write" in _one_line(err)
+    """Checked before any tracking: a folder, and a path through a file; missing folders are
+    made, for --jsonl as for --out."""
+    (tmp_path / "a_file").write_text("", encoding="utf-8")
+    for option in ("--out", "--jsonl"):
+        for target, why in ((tmp_path, "it is a folder"), (tmp_path / "a_file" / "x", "a file where")):
+            code, _, err = _run(capsys, str(scene.dir), option, str(target))
+            assert code == 2
+            line = _one_line(err)
+            assert line.startswith(f"armtrack: cannot write {option}") and why in line
+    jsonl = tmp_path / "no" / "such" / "x.jsonl"
+    code, _, err = _run(capsys, str(scene.dir), "--jsonl", str(jsonl))
+    assert code == 0, err
+    assert len(jsonl.read_text(encoding="utf-8").splitlines()) == len(scene.seq) - scene.start
+
+
+def test_dropped_rows_fall_between_the_rows_around_them() -> None:
+    """A live capture's dropped frames get rows whose times lie evenly between those of the rows
+    written around them, whatever rate the times were taken at (``--fps 90`` gave them the
+    setup's 30 frames/s, so that time ran backwards)."""
+    from armtrack.cli.cmd_track import dropped_rows
+
+    now = FrameResult(45, 45 / 90.0, "tracking", "")
+    rows = dropped_rows((41, 41 / 90.0), now, 40, 1 / 90.0)
+    assert [r.frame for r in rows] == [42, 43, 44]
+    np.testing.assert_allclose([r.time_s for r in rows], np.arange(42, 45) / 90.0)
+    assert all(r.status == "lost" and r.hand_world is None for r in rows)
+    # before the first row: back from it at the frame interval
+    first = dropped_rows(None, FrameResult(43, 1.0, "tracking", ""), 40, 0.1)
+    np.testing.assert_allclose([r.time_s for r in first], [0.7, 0.8, 0.9])
+    assert dropped_rows((44, 0.5), now, 40, 0.1) == []
+
+
+def test_track_to_standard_output(
+    scene: Scene, capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--out -`` writes the CSV to standard output (the summary stays on standard error), not to
+    a file named ``-``; with ``--jsonl -`` as well it is refused, since both cannot share it."""
+    monkeypatch.chdir(tmp_path)
+    code, out, err = _run(capsys, str(scene.dir), "--setup", str(scene.setup), "--out", "-")
+    assert code == 0, err
+    rows = list(csv.reader(out.splitlines()))
+    assert rows[0] == FORMATS_COLUMNS + list(EXTRA_COLUMNS)
+    assert [int(r[0]) for r in rows[1:]] == list(range(scene.start, len(scene.seq)))
+    assert list(tmp_path.iterdir()) == []
+    code, _, err = _run(capsys, str(scene.dir), "--setup", str(scene.setup), "--out", "-", "--jsonl", "-")
+    assert code == 2 and "standard output" in _one_line(err)
+
+
+def test_an_arm_never_found_says_so(scene: Scene, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """No start pose and nobody in view: every row stays ``init``; exit 1 with a line that says
+    the arm was never found (it used to print only "tracker nan frames/s")."""
+    setup = replace(scene.seq.setup, start=StartPose(scene.start))
+    save_setup(setup, tmp_path / "setup.toml")
+    video = _write_video(tmp_path / "empty.mp4", _background(scene, scene.start + 10))
+    out = tmp_path / "track.csv"
+    code, _, err = _run(capsys, str(video), "--setup", str(tmp_path / "setup.toml"), "--out", str(out))
+    assert code == 1
+    assert "nan" not in err and "Traceback" not in err
+    assert "the arm was never found" in err and "0 tracking, 0 lost" in err
+    _, rows = _rows(out)
+    assert [r[2] for r in rows] == ["init"] * 10

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
+from armtrack.cli import DefaultsFormatter
 from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
 from armtrack.errors import UserError
 from armtrack.io.setup import Setup, StartPose, load_setup
@@ -25,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="track the arm in a video file, an image folder or a webcam",
         description="Track the arm in SOURCE and write the track CSV of FORMATS.md (world frame, metres, "
         "radians). The frames before the setup's [start] frame (default 40) must show the empty scene.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsFormatter,
     )
     p.add_argument(
         "source", help="video file, folder of images, sequence folder, webcam index (0) or /dev/videoN"
@@ -33,7 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--setup", type=Path, help="setup file (TOML); default: SOURCE/setup.toml for a sequence folder"
     )
-    p.add_argument("--out", type=Path, default=None, help="track CSV to write (default: none)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="track CSV to write ('-' = stdout); an existing file is replaced once the first row is due",
+    )
     p.add_argument(
         "--jsonl", default=None, metavar="FILE", help="write one JSON object per frame ('-' = stdout)"
     )
@@ -99,6 +106,13 @@ def run(args: argparse.Namespace) -> int:
             "give --background FILE or --background-frames N"
         )
     options = tracker_options_from_args(args)
+    to_stdout = args.out is not None and str(args.out) == "-"
+    if to_stdout and args.jsonl == "-":
+        raise UserError("--out - and --jsonl - both want standard output: send one of them to a file")
+    if args.out is not None and not to_stdout:
+        _check_writable(args.out, "--out")
+    if args.jsonl is not None and args.jsonl != "-":
+        _check_writable(Path(args.jsonl), "--jsonl")
     from armtrack.live.cli_options import build_sinks
 
     live = build_sinks(args, setup.camera, setup.arm, fps=args.fps)
@@ -106,8 +120,9 @@ def run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         options = replace(options, want_outline=True)
-    out_fh: IO[str] | None = None
-    json_fh: IO[str] | None = None
+    track_out = _LazyFile(None if args.out is None or to_stdout else args.out)
+    json_out = _LazyFile(None if args.jsonl in (None, "-") else Path(args.jsonl))
+    writer: TrackWriter | None = None
     capture = None
     progress = None
     file_source: FileSource | None = None
@@ -129,30 +144,28 @@ def run(args: argparse.Namespace) -> int:
             file_source = FileSource(source, fps=args.fps or setup.camera.fps)
             frames = iter(file_source)
             total = file_source.frame_count or None
-        try:
-            if args.out is not None:
-                args.out.parent.mkdir(parents=True, exist_ok=True)
-                out_fh = args.out.open("w", encoding="utf-8", newline="")
-                writer = TrackWriter(out_fh)
-            if args.jsonl is not None and args.jsonl != "-":
-                json_fh = open(args.jsonl, "w", encoding="utf-8")  # noqa: SIM115
-        except OSError as exc:
-            raise UserError(f"cannot write {exc.filename}: {exc.strerror}") from None
-        if args.jsonl == "-":
-            json_fh = sys.stdout
         first_row = setup.background_frames
-        last_row = [first_row - 1]
+        # the last row written: its frame and time
+        last_row: list[tuple[int, float]] = []
+        frame_s = 1.0 / (args.fps or setup.camera.fps or 30.0)
 
         def write(image: object, result: FrameResult) -> None:
+            nonlocal writer
             if result.frame >= first_row or tracker.background is not None:
-                if out_fh is not None:
+                if args.out is not None:
+                    if writer is None:
+                        # opened at the first row: a setup or source that fails before it leaves
+                        # an earlier track of the same name as it was
+                        writer = TrackWriter(sys.stdout if to_stdout else track_out.open())
                     # a live capture drops frames the tracker could not take: FORMATS.md wants a
-                    # row for every frame, so those get rows with nothing known
-                    for missing in range(max(last_row[0] + 1, first_row), result.frame):
-                        t = missing / (setup.camera.fps or 30.0)
-                        writer.write(FrameResult(missing, t, "lost", "frame dropped by the capture"))
+                    # row for every frame, so those get rows with nothing known, their times
+                    # between those of the rows around them
+                    for row in dropped_rows(last_row[0] if last_row else None, result, first_row, frame_s):
+                        writer.write(row)
                     writer.write(result)
-                    last_row[0] = max(last_row[0], result.frame)
+                    if not last_row or result.frame > last_row[0][0]:
+                        last_row[:] = [(result.frame, result.time_s)]
+                json_fh = sys.stdout if args.jsonl == "-" else json_out.open() if args.jsonl else None
                 if json_fh is not None:
                     json_fh.write(json.dumps(result.to_json_dict()) + "\n")
                     json_fh.flush()
@@ -179,22 +192,87 @@ def run(args: argparse.Namespace) -> int:
             capture.close()
         if file_source is not None:
             file_source.close()
-        if out_fh is not None:
-            out_fh.close()
-        if json_fh is not None and json_fh is not sys.stdout:
-            json_fh.close()
+        track_out.close()
+        json_out.close()
         live.close()
+    if args.out is not None and writer is None and summary.stopped:
+        # stopped before the first row: the header alone, as for a track of no frames
+        TrackWriter(sys.stdout if to_stdout else track_out.open())
+        track_out.close()
     n = summary.tracked + summary.lost
     dropped = f", {capture.dropped} dropped by the capture" if capture is not None and capture.dropped else ""
+    speed = f"; tracker {summary.fps:.0f} frames/s" if n else ""
+    wrote = f"; wrote {args.out}" if args.out is not None and not to_stdout else ""
     print(
         ("armtrack: interrupted; " if summary.stopped == "interrupted" else "armtrack: ")
-        + f"{summary.frames} frames{dropped}, {summary.tracked} tracking, {summary.lost} lost; "
-        f"tracker {summary.fps:.0f} frames/s" + (f"; wrote {args.out}" if args.out else ""),
+        + f"{summary.frames} frames{dropped}, {summary.tracked} tracking, {summary.lost} lost{speed}{wrote}",
         file=sys.stderr,
     )
     if summary.stopped == "interrupted":
         return 130
-    return 0 if n else 1
+    if not n:
+        print(
+            "armtrack: the arm was never found: every frame after the background period stayed "
+            "'init' (is the person in view, and do the setup's camera pose and shoulder place them "
+            "where the camera sees them?)",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def dropped_rows(
+    last: tuple[int, float] | None, result: FrameResult, first_row: int, frame_s: float
+) -> list[FrameResult]:
+    """Rows with nothing known (status ``lost``) for the frames a live capture dropped between
+    the last row written (its frame and time; None: none yet, the rows start at ``first_row``)
+    and ``result``: their times evenly between the two rows' (a camera's clock need not tick at
+    the nominal rate), or ``frame_s`` apart before the first row."""
+    start = first_row if last is None else max(last[0] + 1, first_row)
+    rows = []
+    for missing in range(start, result.frame):
+        if last is None:
+            t = result.time_s - (result.frame - missing) * frame_s
+        else:
+            t = last[1] + (missing - last[0]) * (result.time_s - last[1]) / (result.frame - last[0])
+        rows.append(FrameResult(missing, t, "lost", "frame dropped by the capture"))
+    return rows
+
+
+def _check_writable(path: Path, what: str) -> None:
+    """Raise a UserError now, before any tracking, where ``path`` cannot be written."""
+    if path.is_dir():
+        raise UserError(f"cannot write {what} {path}: it is a folder (give a file name)")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    writable = folder.is_dir() and os.access(folder, os.W_OK)
+    if not writable or (path.exists() and not os.access(path, os.W_OK)):
+        raise UserError(f"cannot write {what} {path}: no permission, or a file where a folder should be")
+
+
+class _LazyFile:
+    """A text file opened for writing (its folders made) when first asked for, so that a run
+    that fails before its first row leaves an existing file of the same name untouched."""
+
+    def __init__(self, path: Path | None):
+        self.path = path
+        self._fh: IO[str] | None = None
+
+    def open(self) -> IO[str]:
+        assert self.path is not None
+        if self._fh is None:
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._fh = self.path.open("w", encoding="utf-8", newline="")
+            except OSError as exc:
+                raise UserError(f"cannot write {exc.filename}: {exc.strerror}") from None
+        return self._fh
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
 
 
 def _learn_background(tracker: Tracker, path: Path) -> None:

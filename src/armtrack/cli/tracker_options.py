@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from dataclasses import replace
 
 from armtrack.errors import UserError
@@ -103,9 +104,10 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
     if not levels or any(f < 1 or f > 16 for f in levels):
         raise UserError(f"--levels factors must be 1 to 16, got {args.levels!r}")
     for name in ("t_luma", "t_chroma", "accel_density"):
-        if not getattr(args, name) > 0:
-            raise UserError(f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}")
-    if not args.velocity_damping >= 0:
+        if not 0 < getattr(args, name) < math.inf:
+            flag = "--" + name.replace("_", "-")
+            raise UserError(f"{flag} must be positive and finite, got {getattr(args, name)}")
+    if not 0 <= args.velocity_damping < math.inf:
         raise UserError(f"--velocity-damping must be zero or positive, got {args.velocity_damping}")
     if args.mirror_check < 0:
         raise UserError(f"--mirror-check must be zero (off) or a number of frames, got {args.mirror_check}")
