@@ -55,3 +55,22 @@ def test_synth_long_sleeves_reach_the_frames(tmp_path: Path, capsys: pytest.Capt
     # the forearm's skin turns to the shirt's blue: fewer red-dominant pixels in the person
     skin = [(f[..., 2].astype(int) > f[..., 0].astype(int) + 30).sum() for f in (long[-1], short[-1])]
     assert skin[1] - skin[0] > 40
+
+
+def test_synth_replaces_an_earlier_sequence_whole(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A shorter sequence into the folder of a longer one leaves none of the longer one's frames
+    or its video (they were read with the new truth), and other files alone; a file given as the
+    folder is a one-line error."""
+    folder = tmp_path / "seq"
+    assert main(["synth", str(folder), *TINY, "--quiet"]) == 0
+    assert (folder / "video.mp4").is_file() and len(_frames(folder)) == 20
+    (folder / "notes.txt").write_text("mine", encoding="utf-8")
+    shorter = [*TINY[:1], "0.2", *TINY[2:]]
+    assert main(["synth", str(folder), *shorter, "--quiet", "--no-video"]) == 0
+    assert len(_frames(folder)) == len(read_table(folder / "truth.csv")) == 2 + 3 + 6
+    assert not (folder / "video.mp4").exists()
+    assert (folder / "notes.txt").read_text(encoding="utf-8") == "mine"
+    capsys.readouterr()
+    assert main(["synth", str(folder / "notes.txt"), *TINY, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "is a file, not a folder" in err

@@ -6,6 +6,8 @@ import argparse
 import time
 from pathlib import Path
 
+from armtrack.cli import DefaultsFormatter
+
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
@@ -16,9 +18,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
             "ground truth. The first frames show the empty room, then the person holds the start "
             "pose, then moves. Times are seconds, lengths metres, angles degrees."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsFormatter,
     )
-    p.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (created if missing)")
+    p.add_argument(
+        "out_dir",
+        metavar="OUT_DIR",
+        help="folder to write (created if missing; an earlier sequence in it is replaced)",
+    )
     p.add_argument(
         "--motion",
         choices=("reach", "repeat", "wave", "mocap", "calibrate"),

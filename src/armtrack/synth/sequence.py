@@ -357,9 +357,23 @@ def rendered_in_parallel(seq: Sequence, workers: int, *, ahead: int = 32) -> Ite
 def write_sequence(
     seq: Sequence, out_dir: str | Path, *, video: bool = True, frames: bool = True, progress: bool = True
 ) -> Path:
-    """Write the FORMATS.md folder: ``video.mp4``, ``frames/NNNNNN.png``, ``setup.toml``, ``truth.csv``."""
+    """Write the FORMATS.md folder: ``video.mp4``, ``frames/NNNNNN.png``, ``setup.toml``, ``truth.csv``.
+
+    An earlier sequence in the folder is replaced whole: its frames and its video go first, even
+    those this one does not write (``video`` or ``frames`` False), so that none of them is read
+    with this sequence's truth. Other files are left alone.
+    """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"synth: {out} is a file, not a folder to write the sequence into")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"synth: cannot make the folder {out}: {exc.strerror}") from None
+    frames_dir = out / "frames"
+    stale = sorted(frames_dir.glob("[0-9]" * 6 + ".png")) if frames_dir.is_dir() else []
+    for path in [*stale, out / "video.mp4"]:
+        path.unlink(missing_ok=True)
     save_setup(seq.setup, out / "setup.toml")
     tr = seq.truth
     write_truth(
