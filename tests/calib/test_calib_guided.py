@@ -54,6 +54,10 @@ def test_impossible_placements_are_user_errors() -> None:
         pose_from_answers(GuidedAnswers(1.0, 0.5, tilt_deg=90.0))
     with pytest.raises(UserError, match="straight above"):
         pose_from_answers(GuidedAnswers(0.0, 1.0))
+    # at the shoulder, tilted or pointing at it (0,0,0,0 used to give a camera at the shoulder)
+    for tilt in (0.0, None):
+        with pytest.raises(UserError, match="3 cm from the shoulder: it must be at least 20 cm"):
+            pose_from_answers(GuidedAnswers(0.03, 0.0, tilt_deg=tilt))
 
 
 def test_dialogue_takes_defaults_on_enter_and_look() -> None:

@@ -199,9 +199,36 @@ def test_quick_sweep_json_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture
 
 def test_sweep_without_mocap_says_so(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     args = ["bench", "--sweep", "--speeds", "2", "--seconds", "1", "--width", "320", "--height", "240"]
+    # a folder that is not there is a mistake, told before any sweep
+    assert main([*args, "--mocap-dir", str(tmp_path / "none"), "--reaches", "1", "--workers", "1"]) == 2
+    assert "--mocap-dir" in capsys.readouterr().err
+    (tmp_path / "none").mkdir()
     assert main([*args, "--mocap-dir", str(tmp_path / "none"), "--reaches", "1", "--workers", "1"]) == 0
     cap = capsys.readouterr()
     assert "no mocap clips" in cap.err and "sweeping the reaches only" in cap.err
     assert "robustness sweep over 1 sequences: reach-0" in cap.out
     row = re.search(r"^2x\s+1\s+([0-9.]+) %\s+(0|100) %", cap.out, re.M)
     assert row is not None and 0.0 <= float(row.group(1)) <= 100.0
+
+
+def test_sweep_plot_path_is_checked_before_the_sweep(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A plot name matplotlib cannot write failed only after the whole sweep (minutes)."""
+    args = [
+        "bench",
+        "--sweep",
+        "--speeds",
+        "2",
+        "--seconds",
+        "1",
+        "--reaches",
+        "1",
+        "--mocap-dir",
+        str(tmp_path),
+    ]
+    (tmp_path / "dir.png").mkdir()
+    for name, why in (("out.xyz", "give a file name ending in one of"), ("dir.png", "is a folder")):
+        assert main([*args, "--plot", str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err
+        assert why in err and "robustness sweep" not in err and "Traceback" not in err

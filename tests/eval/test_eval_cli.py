@@ -115,3 +115,11 @@ def test_help_states_defaults(capsys):
     assert exc.value.code == 0
     out = capsys.readouterr().out
     assert "(default: 0.1)" in out and "(default: 0.3)" in out and "metres" in out
+
+
+def test_plots_into_a_file_is_refused_before_scoring(seq: Seq, tmp_path, capsys):
+    track = seq.write_track(tmp_path / "t.csv", seq.hand)
+    (tmp_path / "notes.txt").write_text("", encoding="utf-8")
+    rc, out, err = _run(capsys, str(track), str(seq.dir), "--plots", str(tmp_path / "notes.txt"))
+    assert rc == 2 and out == ""
+    assert "Traceback" not in err and "is a file: give a folder" in err

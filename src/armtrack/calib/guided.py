@@ -50,6 +50,10 @@ class GuidedAnswers:
         return np.array([self.distance_m, self.sideways_m, self.height_m])
 
 
+#: The camera nearer the shoulder than this cannot see the arm (it would sit inside its reach).
+MIN_DISTANCE_M = 0.2
+
+
 def pose_from_answers(
     answers: GuidedAnswers, *, shoulder_world: ArrayLike = (0.0, 0.0, 0.0)
 ) -> tuple[FloatArray, FloatArray]:
@@ -64,13 +68,18 @@ def pose_from_answers(
     Raises
     ------
     UserError
-        If the camera would sit at the shoulder or look straight up or down.
+        If the camera would sit within ``MIN_DISTANCE_M`` of the shoulder or look straight up or
+        down.
     """
     shoulder = np.asarray(shoulder_world, dtype=float)
     position = shoulder + answers.position_world
+    away = float(np.linalg.norm(position - shoulder))
+    if away < MIN_DISTANCE_M:
+        raise UserError(
+            f"the camera would be {100 * away:.0f} cm from the shoulder: it must be at least "
+            f"{100 * MIN_DISTANCE_M:.0f} cm away to see the arm (were the distances given in metres?)"
+        )
     if answers.tilt_deg is None:
-        if np.linalg.norm(position - shoulder) < 0.05:
-            raise UserError("the camera must be at least 5 cm from the shoulder to point at it")
         offset = shoulder - position
         if np.linalg.norm(offset[:2]) < 1e-6:
             raise UserError(

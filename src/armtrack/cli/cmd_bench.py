@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from armtrack.cli import DefaultsFormatter
 from armtrack.cli.cmd_demo import speed_factor
 from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
 from armtrack.errors import UserError
@@ -30,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
             "a few reaches at several speed factors and report tracked share and hand-tip error "
             "against speed. Times in seconds unless stated."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsFormatter,
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--frames", type=int, default=300, help="frames timed (after background and warm-up)")
@@ -208,6 +209,10 @@ def _run_sweep(args: argparse.Namespace, tracker_options: Any) -> int:
     )
 
     speeds = parse_speeds(args.speeds)
+    if args.mocap_dir is not None and not Path(args.mocap_dir).is_dir():
+        raise UserError(f"bench: --mocap-dir {args.mocap_dir} is not a folder")
+    if args.plot is not None:
+        _check_plot_path(args.plot)
     mocap_dir = args.mocap_dir if args.mocap_dir is not None else default_mocap_dir()
     clips = mocap_clips(mocap_dir)
     n_reach = args.reaches
@@ -253,3 +258,16 @@ def _run_sweep(args: argparse.Namespace, tracker_options: Any) -> int:
         if not args.json:
             print(f"plot: {written}")
     return 0
+
+
+def _check_plot_path(path: Path) -> None:
+    """Raise a UserError before the sweep (minutes of it) where its plot could not be saved."""
+    from matplotlib.figure import Figure
+
+    kinds = Figure().canvas.get_supported_filetypes()
+    kind = path.suffix.lower().lstrip(".")
+    if kind not in kinds:
+        endings = ", ".join("." + k for k in sorted(kinds))
+        raise UserError(f"bench: --plot {path}: give a file name ending in one of {endings}")
+    if path.is_dir():
+        raise UserError(f"bench: --plot {path} is a folder: give a file name")

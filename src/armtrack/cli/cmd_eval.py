@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from armtrack.cli import DefaultsFormatter
 from armtrack.errors import UserError
 from armtrack.eval.metrics import EvalOptions, align, score
 from armtrack.eval.report import format_table, to_json
@@ -20,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
             "Score TRACK_CSV against the truth.csv and setup.toml of SEQ_DIR (or --truth and --setup). "
             "Errors in metres/percent, times in seconds."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsFormatter,
     )
     p.add_argument("track", metavar="TRACK_CSV", type=Path, help="track CSV (FORMATS.md)")
     p.add_argument(
@@ -74,6 +75,8 @@ def run(args: argparse.Namespace) -> int:
     options = EvalOptions(
         skip_seconds=args.skip_seconds, hold_settle_s=args.hold_settle, loss_threshold_m=args.loss_threshold
     )
+    if args.plots is not None and args.plots.exists() and not args.plots.is_dir():
+        raise UserError(f"--plots {args.plots} is a file: give a folder for the plots")
     setup = load_setup(setup_path)
     truth = read_table(truth_path, required=("frame", *JOINT_COLUMNS))
     track = read_table(args.track, required=("frame", *JOINT_COLUMNS))
