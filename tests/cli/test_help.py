@@ -4,6 +4,7 @@ bare percent sign in one crashes the whole page)."""
 from __future__ import annotations
 
 import argparse
+import re
 
 import pytest
 
@@ -34,6 +35,9 @@ def test_help_prints_the_usage(path: list[str], capsys: pytest.CaptureFixture[st
     assert stop.value.code == 0
     out = capsys.readouterr().out
     assert out.startswith("usage: armtrack")
+    # a default shows once, and an empty one (None, False) not at all
+    assert not re.search(r"\(default: [^()]*\) \(default:", " ".join(out.split()))
+    assert "(default: None)" not in out and "(default: False)" not in out
     if "--shadows {" in out:
         # the percent sign of a help string comes through once
         assert "more than 20% of the arm" in " ".join(out.split())

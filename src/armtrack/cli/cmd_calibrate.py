@@ -40,6 +40,7 @@ from armtrack.calib.intrinsics import (
     write_opencv_yaml,
 )
 from armtrack.calib.pose import TABLE_X_WORLD, TABLE_Y_WORLD, BoardPlacement, pose_from_board
+from armtrack.cli import DefaultsFormatter
 from armtrack.errors import UserError
 from armtrack.geometry.arm import ArmShape
 from armtrack.geometry.camera import Camera
@@ -49,16 +50,11 @@ from armtrack.io.setup import Setup, load_setup, paper_camera, save_setup
 VIDEO_EVERY = 15
 
 
-class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Shows defaults, but not the empty ones (None, False) whose meaning the help text gives."""
+class _Formatter(DefaultsFormatter):
+    """:class:`DefaultsFormatter` with room for the calibration steps' longer option names."""
 
     def __init__(self, prog: str) -> None:
         super().__init__(prog, max_help_position=36)
-
-    def _get_help_string(self, action: argparse.Action) -> str | None:
-        if action.default is None or action.default is False:
-            return action.help
-        return super()._get_help_string(action)
 
 
 def _formatter(prog: str) -> argparse.HelpFormatter:
