@@ -185,6 +185,8 @@ def test_setup_size_differs_from_the_video(scene: Scene, capsys: pytest.CaptureF
         (["--velocity-damping", "-1"], "--velocity-damping must be zero or positive"),
         (["--accel-density", "0"], "--accel-density must be positive"),
         (["--accel-density", "inf"], "--accel-density must be positive and finite"),
+        (["--levels", "2,4"], "--levels go from coarse to fine"),
+        (["--osc-bundle"], "give --osc HOST:PORT as well"),
         (["--velocity-damping", "inf"], "--velocity-damping must be zero or positive"),
         (["--mirror-check", "-1"], "--mirror-check must be zero (off) or a number of frames"),
     ],

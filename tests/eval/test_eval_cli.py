@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from eval_seq import Seq
+from eval_seq import START, Seq
 
 from armtrack.cli.main import main
 
@@ -123,3 +123,25 @@ def test_plots_into_a_file_is_refused_before_scoring(seq: Seq, tmp_path, capsys)
     rc, out, err = _run(capsys, str(track), str(seq.dir), "--plots", str(tmp_path / "notes.txt"))
     assert rc == 2 and out == ""
     assert "Traceback" not in err and "is a file: give a folder" in err
+
+
+def test_a_track_that_does_not_cover_the_truth_is_warned_of(seq: Seq, tmp_path, capsys):
+    """Scored all the same (a missing row is a lost frame), with a warning on stderr: rows missing,
+    rows for frames the truth lacks (another sequence's track), no rows at all."""
+    late = seq.write_track(tmp_path / "late.csv", seq.hand, first=len(seq.frame) - 10)
+    rc, out, err = _run(capsys, str(late), str(seq.dir), "--json")
+    scored = len(seq.frame) - START
+    assert rc == 0 and json.loads(out)["tracked_share"] == pytest.approx(10 / scored)
+    assert f"no row for {scored - 10} of the {scored} frames scored" in err
+    other = tmp_path / "other.csv"
+    text = late.read_text(encoding="utf-8").splitlines()
+    # the same rows, then rows beyond the truth's last frame
+    extra = [",".join([str(len(seq.frame) + k), *line.split(",")[1:]]) for k, line in enumerate(text[1:4])]
+    other.write_text("\n".join([*text, *extra]) + "\n", encoding="utf-8")
+    rc, _, err = _run(capsys, str(other), str(seq.dir), "--json")
+    assert rc == 0 and "3 of the track's 13 rows are for frames the truth does not have" in err
+    empty = tmp_path / "empty.csv"
+    empty.write_text(text[0] + "\n", encoding="utf-8")
+    rc, out, err = _run(capsys, str(empty), str(seq.dir), "--json")
+    assert rc == 0 and json.loads(out)["tracked_share"] == 0.0
+    assert "the track has no rows" in err

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
 
 from armtrack.cli import DefaultsFormatter
 from armtrack.errors import UserError
 from armtrack.eval.metrics import EvalOptions, align, score
 from armtrack.eval.report import format_table, to_json
 from armtrack.io.setup import load_setup
-from armtrack.io.track_csv import JOINT_COLUMNS, read_table
+from armtrack.io.track_csv import JOINT_COLUMNS, Table, read_table
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -81,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
     truth = read_table(truth_path, required=("frame", *JOINT_COLUMNS))
     track = read_table(args.track, required=("frame", *JOINT_COLUMNS))
     aligned = align(truth, track, setup, options=options)
+    for line in coverage_warnings(truth, track, aligned.frame):
+        print(f"armtrack eval: warning: {line}", file=sys.stderr)
     ev = score(aligned, setup, options=options)
     if args.json:
         print(to_json(ev))
@@ -93,3 +99,27 @@ def run(args: argparse.Namespace) -> int:
         if not args.json:
             print("plots: " + ", ".join(str(p) for p in written))
     return 0
+
+
+def coverage_warnings(truth: Table, track: Table, scored: NDArray[np.int64]) -> list[str]:
+    """What a user should know about how the track's rows meet the truth's: none at all, some of
+    the scored frames without a row (they count as lost), rows for frames the truth lacks (the
+    track of another sequence?)."""
+    frames = track.columns["frame"]
+    frames = frames[np.isfinite(frames)].astype(np.int64)
+    if len(frames) == 0:
+        return ["the track has no rows: every frame scored counts as lost"]
+    out = []
+    missing = int(np.count_nonzero(~np.isin(scored, frames)))
+    if missing:
+        out.append(
+            f"the track has no row for {missing} of the {len(scored)} frames scored (they count as lost)"
+        )
+    truth_frames = truth.columns["frame"]
+    extra = int(np.count_nonzero(~np.isin(frames, truth_frames[np.isfinite(truth_frames)].astype(np.int64))))
+    if extra:
+        out.append(
+            f"{extra} of the track's {len(frames)} rows are for frames the truth does not have "
+            "(is it the track of another sequence?)"
+        )
+    return out

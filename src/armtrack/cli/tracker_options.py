@@ -103,6 +103,10 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
         raise UserError(f"--levels expects factors like 4,2,1, got {args.levels!r}") from None
     if not levels or any(f < 1 or f > 16 for f in levels):
         raise UserError(f"--levels factors must be 1 to 16, got {args.levels!r}")
+    if any(a <= b for a, b in zip(levels, levels[1:], strict=False)):
+        raise UserError(
+            f"--levels go from coarse to fine, each factor below the one before, got {args.levels!r}"
+        )
     for name in ("t_luma", "t_chroma", "accel_density"):
         if not 0 < getattr(args, name) < math.inf:
             flag = "--" + name.replace("_", "-")

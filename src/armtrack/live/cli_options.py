@@ -136,6 +136,8 @@ def build_sinks(
     )
     stream = None if args.stream is None else parse_udp_url(str(args.stream))
     osc = None if args.osc is None else parse_host_port(str(args.osc), option="--osc")
+    if osc is None and getattr(args, "osc_bundle", False):
+        raise UserError("--osc-bundle shapes what --osc sends: give --osc HOST:PORT as well")
     view = ComposedView(camera, arm)
     sinks: list[OutputSink] = []
     try:
