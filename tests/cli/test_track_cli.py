@@ -179,7 +179,10 @@ def test_setup_size_differs_from_the_video(scene: Scene, capsys: pytest.CaptureF
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--background-frames", "0"], "no frames of empty scene"),
+        (
+            ["--background-frames", "0"],
+            "no frames of empty scene to learn the background from (--background-frames 0)",
+        ),
         (["--background-frames", "-3"], "--background-frames must be 0 or more"),
         (["--fps", "0"], "--fps must be positive"),
         (["--velocity-damping", "-1"], "--velocity-damping must be zero or positive"),

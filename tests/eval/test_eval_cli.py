@@ -103,7 +103,7 @@ def test_user_errors_exit_2_with_one_line(seq: Seq, tmp_path, capsys, case):
         "no-seq": "sequence folder not found",
         "nothing": "give SEQ_DIR",
         "missing-column": "missing column(s) hand_z",
-        "bad-threshold": "loss_threshold_m",
+        "bad-threshold": "--loss-threshold must be",
         "bad-setup": "not valid TOML",
     }[case]
     assert expected in err

@@ -235,5 +235,5 @@ def test_bad_tables_raise_user_errors(seq: Seq, tmp_path):
         align(truth, read_table(tmp_path / "bad.csv"), setup)
     with pytest.raises(UserError, match="no frame to score"):
         align(truth, read_table(path), setup, options=EvalOptions(skip_seconds=1000.0))
-    with pytest.raises(UserError, match="loss_threshold_m"):
+    with pytest.raises(UserError, match="--loss-threshold must be positive"):
         EvalOptions(loss_threshold_m=0.0)

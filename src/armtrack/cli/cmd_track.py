@@ -101,8 +101,9 @@ def run(args: argparse.Namespace) -> int:
     if args.background_frames is not None:
         setup = setup.with_start(_with_frame(setup, args.background_frames))
     if setup.background_frames == 0 and args.background is None:
+        why = "--background-frames 0" if args.background_frames == 0 else "the setup's [start] frame is 0"
         raise UserError(
-            "no frames of empty scene to learn the background from ([start] frame is 0): "
+            f"no frames of empty scene to learn the background from ({why}): "
             "give --background FILE or --background-frames N"
         )
     options = tracker_options_from_args(args)

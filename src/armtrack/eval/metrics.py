@@ -96,9 +96,11 @@ class EvalOptions:
         for f in fields(self):
             value = getattr(self, f.name)
             if not math.isfinite(value) or value < 0:
-                raise UserError(f"{f.name} must be a non-negative number, got {value}")
+                flags = {"skip_seconds": "--skip-seconds", "hold_settle_s": "--hold-settle"}
+                flag = flags.get(f.name, "--loss-threshold")
+                raise UserError(f"{flag} must be a non-negative number, got {value}")
         if self.loss_threshold_m <= 0:
-            raise UserError(f"loss_threshold_m must be positive, got {self.loss_threshold_m}")
+            raise UserError(f"--loss-threshold must be positive, got {self.loss_threshold_m}")
 
 
 @dataclass(frozen=True, eq=False)
