@@ -93,9 +93,13 @@ def test_folder_of_images_with_resize(tmp_path: Path) -> None:
     assert int(frames[3].image.mean()) == 120
 
 
-def test_sources_that_cannot_be_opened(tmp_path: Path) -> None:
+def test_sources_that_cannot_be_opened(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    level = cv2.utils.logging.getLogLevel()
     with pytest.raises(UserError, match=r"^cannot open camera 97: no such camera"):
         LatestFrameCapture(97)
+    # OpenCV's own warnings about the missing camera are held back, its log level restored
+    assert "WARN" not in capfd.readouterr().err
+    assert cv2.utils.logging.getLogLevel() == level
     with pytest.raises(UserError, match=r"cannot open camera 97"):
         LatestFrameCapture("97")
     with pytest.raises(UserError, match=r"^cannot open camera /dev/video97: no such device$"):

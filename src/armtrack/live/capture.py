@@ -73,8 +73,16 @@ class _Reader:
 
 
 def _open_video_capture(source: int | str) -> cv2.VideoCapture:
-    """cv2.VideoCapture factory (a seam for tests that stand in a failing camera)."""
-    return cv2.VideoCapture(source)
+    """cv2.VideoCapture factory (a seam for tests that stand in a failing camera).
+
+    OpenCV's own warnings while it opens (a camera index that is not there prints two) are held
+    back: the caller says in one line what failed."""
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    try:
+        return cv2.VideoCapture(source)
+    finally:
+        cv2.utils.logging.setLogLevel(level)
 
 
 class _CvReader(_Reader):
