@@ -64,6 +64,7 @@ def test_calibrate_arm_refuses_bad_input(
     out = tmp_path / "x.toml"
     cases = [
         (["--views", "2"], "at least 3"),
+        (["--views", "0"], "--views: at least 3 held poses are needed, got 0"),
         (["--rounds", "0"], "--rounds"),
         (["--fps", "-30"], "--fps must be positive"),
     ]

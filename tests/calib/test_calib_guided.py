@@ -91,3 +91,8 @@ def test_answers_string_in_order() -> None:
     assert answers == GuidedAnswers(1.3, 0.65, 0.0, 30.0, 0.0)
     with pytest.raises(UserError, match="negative"):
         ask_guided(DEFAULTS, read=answers_reader("-1"), out=io.StringIO(), attempts=1)
+
+
+def test_more_answers_than_questions_is_a_user_error() -> None:
+    with pytest.raises(UserError, match="at most 5 answers"):
+        answers_reader("1.2,0.6,0,10,0,7")

@@ -204,8 +204,16 @@ def ask_guided(
 
 
 def answers_reader(text: str) -> Callable[[], str | None]:
-    """A ``read`` for :func:`ask_guided` giving comma-separated answers in turn (then None)."""
+    """A ``read`` for :func:`ask_guided` giving comma-separated answers in turn (then None).
+
+    Raises
+    ------
+    UserError
+        For more answers than there are questions.
+    """
     parts: Sequence[str] = [p for p in text.split(",")] if text.strip() else []
+    if len(parts) > len(_QUESTIONS):
+        raise UserError(f"--answers: at most {len(_QUESTIONS)} answers (D,H,S,TILT,PAN), got {len(parts)}")
     it = iter(parts)
     return lambda: next(it, None)
 

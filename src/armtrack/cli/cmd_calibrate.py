@@ -155,7 +155,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--answers",
         metavar="D,H,S,TILT[,PAN]",
         help="--guided without questions: distance (m), height (m), sideways (m), tilt (deg or 'look'), "
-        "pan (deg); an empty field keeps the default",
+        "pan (deg); an empty field keeps the default (answers that start with a minus sign need "
+        "the = form: --answers=-0.2,...)",
     )
     pp.add_argument(
         "--draw",
@@ -409,10 +410,9 @@ def run_arm(args: argparse.Namespace) -> int:
 
     if args.fps is not None and not args.fps > 0:
         raise UserError(f"--fps must be positive, got {args.fps}")
-    _positive_int(args.views, "--views")
-    _positive_int(args.rounds, "--rounds")
     if args.views < 3:
         raise UserError(f"--views: at least 3 held poses are needed, got {args.views}")
+    _positive_int(args.rounds, "--rounds")
     out = _check_out(args.out)
     setup = load_setup(args.setup)
     source = Path(args.source)
