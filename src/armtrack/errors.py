@@ -7,3 +7,8 @@ class UserError(Exception):
 
 class SetupError(UserError):
     """A bad setup file: the message names the file, section, key, what was expected and found."""
+
+
+class SetupWarning(UserWarning):
+    """Something in a setup file that is read past (an unknown table or key): the CLI prints it
+    as one ``armtrack: warning:`` line and goes on."""

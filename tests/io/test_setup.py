@@ -7,6 +7,7 @@ import copy
 import subprocess
 import sys
 import textwrap
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,7 @@ import pytest
 import tomli_w
 
 from armtrack.cli import main as cli_main
-from armtrack.errors import SetupError
+from armtrack.errors import SetupError, SetupWarning
 from armtrack.geometry.arm import ArmShape
 from armtrack.io.setup import Setup, StartPose, load_setup, paper_camera, save_setup, setup_from_dict
 
@@ -512,3 +513,35 @@ def test_degenerate_start_pose_is_a_setup_error(tmp_path: Path, old: str, new: s
     with pytest.raises(SetupError) as info:
         load_setup(path)
     assert words in str(info.value) and "\n" not in str(info.value)
+
+
+def test_unknown_tables_and_keys_are_warned_of_and_read_past(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A misspelt ``[strat]`` left the tracker to search for the arm without a word: each table
+    or key a setup does not read is a warning naming it and the nearest known name, and the
+    setup loads all the same (a file of other tools may carry more)."""
+    data = _example()
+    data["strat"] = data.pop("start")
+    data["arm"]["hand_lenght"] = 0.2
+    data["notes"] = {"who": "me"}
+    path = _write(tmp_path, data)
+    with pytest.warns(SetupWarning) as caught:
+        setup = load_setup(path)
+    lines = [str(w.message) for w in caught]
+    assert lines == [
+        f"{path}: unknown key [arm] hand_lenght is ignored (did you mean hand_length?)",
+        f"{path}: unknown table [strat] is ignored (did you mean [start]?)",
+        f"{path}: unknown table [notes] is ignored",
+    ]
+    assert setup.start is None and setup.arm.hand_length == 0.18
+    # the FORMATS.md example draws no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_setup(_write(tmp_path, _example(), "plain.toml"))
+    # on the command line, one line each
+    none = str(tmp_path / "none.csv")
+    code = cli_main.main(["eval", none, "--setup", str(path), "--truth", none])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert f"armtrack: warning: {path}: unknown table [strat] is ignored" in err

@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
+from typing import TextIO
 
 from armtrack import __version__
-from armtrack.errors import UserError
+from armtrack.errors import SetupWarning, UserError
 
 #: Subcommand modules under armtrack.cli; each defines ``register(subparsers)`` that adds a
 #: parser whose ``func`` default takes the parsed arguments and returns an exit status.
@@ -27,6 +29,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: TextIO | None = None,
+    line: str | None = None,
+) -> None:
+    """A :class:`SetupWarning` as one ``armtrack: warning:`` line; others as Python shows them."""
+    if issubclass(category, SetupWarning):
+        print(f"armtrack: warning: {message}", file=sys.stderr)
+    else:
+        _python_show_warning(message, category, filename, lineno, file, line)
+
+
+_python_show_warning = warnings.showwarning
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -34,7 +54,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return int(args.func(args) or 0)
     except UserError as exc:
         print(f"armtrack: {exc}", file=sys.stderr)
         return 2

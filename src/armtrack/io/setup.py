@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import math
 import sys
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from armtrack.errors import SetupError
+from armtrack.errors import SetupError, SetupWarning
 from armtrack.geometry.arm import ArmShape
 from armtrack.geometry.camera import Camera, check_rotation, world2cam_from_look_at
 from armtrack.geometry.setup import Setup, StartPose
@@ -240,8 +241,49 @@ def _start(sec: _Section) -> StartPose:
     return StartPose(frame, elbow, hand)  # type: ignore[arg-type]
 
 
+#: The keys each table of a setup file may hold (FORMATS.md, and ``look_at``, ``up`` and
+#: ``intrinsics`` of this project's own setups).
+KNOWN_KEYS = {
+    "camera": {
+        *("width", "height", "fx", "fy", "cx", "cy", "distortion", "position", "rotation", "fps"),
+        *("look_at", "up", "intrinsics"),
+    },
+    "arm": {
+        *("side", "shoulder", "upper_arm_length", "forearm_length", "hand_length"),
+        *("upper_arm_diameter", "forearm_diameter"),
+    },
+    "start": {"frame", "elbow", "hand"},
+}
+
+
+def unknown_entries(data: Mapping[str, Any], path: Path | str = "<setup>") -> list[str]:
+    """Lines naming each table and key of ``data`` that a setup does not read (a misspelt
+    ``[strat]`` would silently leave the tracker to search for the arm), with the nearest known
+    name where one is near."""
+    import difflib
+
+    out = []
+    for name, value in data.items():
+        if name not in KNOWN_KEYS:
+            near = difflib.get_close_matches(name, list(KNOWN_KEYS), n=1)
+            hint = f" (did you mean [{near[0]}]?)" if near else ""
+            out.append(f"{path}: unknown table [{name}] is ignored{hint}")
+            continue
+        if not isinstance(value, Mapping):
+            continue  # _table reports it
+        for key in value:
+            if key not in KNOWN_KEYS[name]:
+                near = difflib.get_close_matches(key, sorted(KNOWN_KEYS[name]), n=1)
+                hint = f" (did you mean {near[0]}?)" if near else ""
+                out.append(f"{path}: unknown key [{name}] {key} is ignored{hint}")
+    return out
+
+
 def setup_from_dict(data: Mapping[str, Any], path: Path | str = "<setup>") -> Setup:
-    """Build a :class:`Setup` from parsed TOML, validating every value."""
+    """Build a :class:`Setup` from parsed TOML, validating every value; each table or key it
+    does not read is a :class:`SetupWarning` (a file of other tools may carry more)."""
+    for line in unknown_entries(data, path):
+        warnings.warn(line, SetupWarning, stacklevel=2)
     cam_sec = _table(path, data, "camera", required=True)
     arm_sec = _table(path, data, "arm", required=True)
     start_sec = _table(path, data, "start", required=False)
