@@ -167,8 +167,9 @@ def test_setup_size_differs_from_the_video(scene: Scene, capsys: pytest.CaptureF
     assert code == 2
     line = _one_line(err)
     assert f"{2 * W}x{2 * H}" in line and f"{W}x{H}" in line
-    # the earlier track of the same name is left as it was
+    # the earlier track of the same name is left as it was; the message names the setup file
     assert kept.read_text(encoding="utf-8") == "an earlier track\n"
+    assert f"({scene.setup}: [camera] width, height)" in line
     # the same for a separate background clip (it used to end in a ValueError traceback)
     code, _, err = _run(capsys, str(scene.dir), "--setup", str(scene.setup), "--background", str(big))
     assert code == 2

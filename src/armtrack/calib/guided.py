@@ -214,6 +214,8 @@ def answers_reader(text: str) -> Callable[[], str | None]:
     parts: Sequence[str] = [p for p in text.split(",")] if text.strip() else []
     if len(parts) > len(_QUESTIONS):
         raise UserError(f"--answers: at most {len(_QUESTIONS)} answers (D,H,S,TILT,PAN), got {len(parts)}")
+    if len(parts) == len(_QUESTIONS) and parts[3].strip().lower() in LOOK_AT_WORDS and parts[4].strip():
+        raise UserError("--answers: a camera that looks at the shoulder has its pan from that; leave PAN out")
     it = iter(parts)
     return lambda: next(it, None)
 

@@ -285,7 +285,11 @@ def _learn_background(tracker: Tracker, path: Path) -> None:
     with FileSource(path) as bg:
         for frame in bg:
             check_frame_size(
-                frame.image, camera.width, camera.height, what=f"--background {path}: the frames"
+                frame.image,
+                camera.width,
+                camera.height,
+                what=f"--background {path}: the frames",
+                setup_path=tracker.setup.path,
             )
             tracker.learn_background(frame.image)
             count += 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,12 +48,16 @@ class RunSummary:
         return 1e3 * n / total if total > 0 and n else float("nan")
 
 
-def check_frame_size(image: NDArray[np.uint8], width: int, height: int, *, what: str) -> None:
-    """Raise a one-line UserError when ``image`` (H, W[, 3]) is not ``width`` x ``height`` pixels."""
+def check_frame_size(
+    image: NDArray[np.uint8], width: int, height: int, *, what: str, setup_path: Path | None = None
+) -> None:
+    """Raise a one-line UserError when ``image`` (H, W[, 3]) is not ``width`` x ``height`` pixels
+    (the setup's camera, from ``setup_path`` where it came from a file)."""
     h, w = image.shape[:2]
     if (w, h) != (width, height):
+        where = f" ({setup_path}: [camera] width, height)" if setup_path is not None else ""
         raise UserError(
-            f"{what} are {w}x{h} but the setup's camera is {width}x{height}: "
+            f"{what} are {w}x{h} but the setup's camera is {width}x{height}{where}: "
             "use the setup of this camera (or calibrate it)"
         )
 
@@ -87,7 +92,13 @@ def run_tracker(
     start = time.perf_counter()
     try:
         for frame in frames:
-            check_frame_size(frame.image, camera.width, camera.height, what="the source's frames")
+            check_frame_size(
+                frame.image,
+                camera.width,
+                camera.height,
+                what="the source's frames",
+                setup_path=tracker.setup.path,
+            )
             result = tracker.process(frame.image, frame.time_s, frame.index)
             summary.frames += 1
             if result.status == "tracking":
