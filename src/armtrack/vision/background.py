@@ -504,8 +504,9 @@ def _clear_similar(
     (an edge between two kinds of pixel). A candidate's ratio is a shadow's already.
     Clears the shadows in ``mask`` in place.
 
-    One division per candidate and the roots of the counts looked up: the chain of divisions
-    and a root was half of this kernel's time."""
+    The roots of the counts are looked up (the chain of divisions and a root was half of this
+    kernel's time); the float32 arithmetic of the means and their spread is the box filter's,
+    so that a spread at the threshold goes the same way as before."""
     h, w = mask.shape
     area = (2 * half + 1) ** 2
     # the noise term's factor for each count a window can hold
@@ -518,12 +519,13 @@ def _clear_similar(
             if vals[r, c, 2] == 0.0:
                 continue  # not a candidate: nothing to clear
             s = sigma[r, c]
-            count = means[r, c, 2]  # the window's candidates over its area
-            inv = 1.0 / count
-            m0, m1 = means[r, c, 0] * inv, means[r, c, 1] * inv
-            spread = means[r, c, 3] * inv - m0 * m0 - m1 * m1  # both channels' variances summed
+            # the window's means, in float32 as the box filter gives them (count: the window's
+            # candidates over its area)
+            count = means[r, c, 2]
+            m0, m1 = means[r, c, 0] / count, means[r, c, 1] / count
+            spread = means[r, c, 3] / count - m0 * m0 - m1 * m1  # both channels' variances summed
             n = int(count * area + 0.5)
-            if spread > 2.0 * _SPREAD * s * s:
+            if spread > 2.0 * _SPREAD * (s * s):
                 r0, r1 = max(r - half, 0), min(r + half + 1, h)
                 c0, c1 = max(c - half, 0), min(c + half + 1, w)
                 e0, e1 = vals[r, c, 0], vals[r, c, 1]
