@@ -96,7 +96,11 @@ def test_answers_string_in_order() -> None:
 def test_more_answers_than_questions_is_a_user_error() -> None:
     with pytest.raises(UserError, match="at most 5 answers"):
         answers_reader("1.2,0.6,0,10,0,7")
-    # a pan after "look" was read past without a word
-    with pytest.raises(UserError, match="leave PAN out"):
-        answers_reader("1.13,0.65,0,look,10")
-    assert answers_reader("1.13,0.65,0,look,")() == "1.13"
+    # a pan after "look" (or after a blank tilt that keeps "look") was read past without a word
+    for tilt in ("look", ""):
+        read = answers_reader(f"1.13,0.65,0,{tilt},10")
+        ask_guided(DEFAULTS, read=read, out=io.StringIO(), attempts=1)
+        assert read.left == ["10"]
+    read = answers_reader("1.13,0.65,0,20,10")
+    ask_guided(DEFAULTS, read=read, out=io.StringIO(), attempts=1)
+    assert read.left == []

@@ -70,6 +70,10 @@ def test_synth_replaces_an_earlier_sequence_whole(tmp_path: Path, capsys: pytest
     assert len(_frames(folder)) == len(read_table(folder / "truth.csv")) == 2 + 3 + 6
     assert not (folder / "video.mp4").exists()
     assert (folder / "notes.txt").read_text(encoding="utf-8") == "mine"
+    # without frames at all: no frames/ folder is left to be read before the new video
+    assert main(["synth", str(folder), *TINY, "--quiet"]) == 0
+    assert main(["synth", str(folder), *shorter, "--quiet", "--no-frames"]) == 0
+    assert not (folder / "frames").exists() and (folder / "video.mp4").is_file()
     capsys.readouterr()
     assert main(["synth", str(folder / "notes.txt"), *TINY, "--quiet"]) == 2
     err = capsys.readouterr().err

@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import subprocess
 import sys
 import threading
@@ -26,6 +27,7 @@ import numpy as np
 import pytest
 
 from armtrack.cli.main import main
+from armtrack.errors import UserError
 from armtrack.io.setup import Setup, StartPose, save_setup
 from armtrack.io.track_csv import EXTRA_COLUMNS, read_table
 from armtrack.live.outputs import SinkGroup
@@ -417,6 +419,18 @@ def test_unwritable_out_and_jsonl_give_one_line(
             assert code == 2
             line = _one_line(err)
             assert line.startswith(f"armtrack: cannot write {option}") and why in line
+    # a file that can be written in a folder that cannot (/dev/null for a user who is not root)
+    from armtrack.cli import cmd_track
+
+    kept = tmp_path / "locked" / "kept.jsonl"
+    kept.parent.mkdir()
+    kept.write_text("", encoding="utf-8")
+    real_access = os.access
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(cmd_track.os, "access", lambda p, mode: Path(p) != kept.parent and real_access(p, mode))
+        cmd_track._check_writable(kept, "--jsonl")
+        with pytest.raises(UserError, match="no permission"):
+            cmd_track._check_writable(kept.parent / "new.jsonl", "--jsonl")
     jsonl = tmp_path / "no" / "such" / "x.jsonl"
     code, _, err = _run(capsys, str(scene.dir), "--jsonl", str(jsonl))
     assert code == 0, err
@@ -454,6 +468,9 @@ def test_track_to_standard_output(
     assert list(tmp_path.iterdir()) == []
     code, _, err = _run(capsys, str(scene.dir), "--setup", str(scene.setup), "--out", "-", "--jsonl", "-")
     assert code == 2 and "standard output" in _one_line(err)
+    # "./-" is a file of that name
+    code, out, err = _run(capsys, str(scene.dir), "--setup", str(scene.setup), "--out", "./-")
+    assert code == 0 and out == "" and (tmp_path / "-").is_file()
 
 
 def test_an_arm_never_found_says_so(scene: Scene, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

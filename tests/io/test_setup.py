@@ -535,10 +535,20 @@ def test_unknown_tables_and_keys_are_warned_of_and_read_past(
         f"{path}: unknown table [notes] is ignored",
     ]
     assert setup.start is None and setup.arm.hand_length == 0.18
-    # the FORMATS.md example draws no warning
+    # the FORMATS.md example draws no warning, nor the keys this project reads beyond it
+    _write_opencv_yaml(tmp_path / "calib.yaml")
+    beyond = _example()
+    del beyond["camera"]["rotation"]
+    beyond["camera"].update(look_at=[0.0, 0.0, 0.0], up=[0.0, 0.0, 1.0], intrinsics="calib.yaml")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         load_setup(_write(tmp_path, _example(), "plain.toml"))
+        load_setup(_write(tmp_path, beyond, "beyond.toml"))
+    # a key above every table
+    loose = _example()
+    loose["fps"] = 30.0
+    with pytest.warns(SetupWarning, match="unknown key fps outside any table"):
+        load_setup(_write(tmp_path, loose, "loose.toml"))
     # on the command line, one line each
     none = str(tmp_path / "none.csv")
     code = cli_main.main(["eval", none, "--setup", str(path), "--truth", none])

@@ -203,21 +203,35 @@ def ask_guided(
     )
 
 
-def answers_reader(text: str) -> Callable[[], str | None]:
-    """A ``read`` for :func:`ask_guided` giving comma-separated answers in turn (then None).
+class answers_reader:  # noqa: N801 (a reader, called as the functions beside it are)
+    """A ``read`` for :func:`ask_guided` giving comma-separated answers in turn (then None);
+    ``left`` counts those not asked for (a pan after a tilt that looks at the shoulder).
 
     Raises
     ------
     UserError
         For more answers than there are questions.
     """
-    parts: Sequence[str] = [p for p in text.split(",")] if text.strip() else []
-    if len(parts) > len(_QUESTIONS):
-        raise UserError(f"--answers: at most {len(_QUESTIONS)} answers (D,H,S,TILT,PAN), got {len(parts)}")
-    if len(parts) == len(_QUESTIONS) and parts[3].strip().lower() in LOOK_AT_WORDS and parts[4].strip():
-        raise UserError("--answers: a camera that looks at the shoulder has its pan from that; leave PAN out")
-    it = iter(parts)
-    return lambda: next(it, None)
+
+    def __init__(self, text: str) -> None:
+        parts: Sequence[str] = [p for p in text.split(",")] if text.strip() else []
+        if len(parts) > len(_QUESTIONS):
+            raise UserError(
+                f"--answers: at most {len(_QUESTIONS)} answers (D,H,S,TILT,PAN), got {len(parts)}"
+            )
+        self._parts = list(parts)
+        self._next = 0
+
+    def __call__(self) -> str | None:
+        if self._next >= len(self._parts):
+            return None
+        self._next += 1
+        return self._parts[self._next - 1]
+
+    @property
+    def left(self) -> list[str]:
+        """The answers not read, blank ones left out."""
+        return [p for p in self._parts[self._next :] if p.strip()]
 
 
 def stream_reader(stream: TextIO) -> Callable[[], str | None]:

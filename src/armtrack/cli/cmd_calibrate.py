@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -524,6 +525,7 @@ def _run_guided(args: argparse.Namespace, out: Path) -> int:
             "no --setup: using the paper's intrinsics (640x480, 65 deg wide) and a default arm; "
             "calibrate yours with `armtrack calibrate intrinsics`"
         )
+    read: Callable[[], str | None]
     if args.answers is not None:
         read = answers_reader(args.answers)
     else:
@@ -533,6 +535,11 @@ def _run_guided(args: argparse.Namespace, out: Path) -> int:
     answers = ask_guided(
         defaults, read=read, out=sys.stdout, echo=given or not sys.stdin.isatty(), attempts=1 if given else 3
     )
+    if isinstance(read, answers_reader) and read.left:
+        raise UserError(
+            f"--answers: {', '.join(read.left)} not asked for (a camera that looks at the shoulder "
+            "has its pan from that: leave PAN out, or give a TILT)"
+        )
     world2cam, position = pose_from_answers(answers, shoulder_world=base.arm.shoulder_world)
     camera = _with_camera_pose(base.camera, world2cam, position, base.camera.fps)
     _print_pose(camera, base.arm.shoulder_world)

@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     track = read_table(args.track, required=("frame", *JOINT_COLUMNS))
     aligned = align(truth, track, setup, options=options)
     for line in coverage_warnings(truth, track, aligned.frame):
-        print(f"armtrack eval: warning: {line}", file=sys.stderr)
+        print(f"armtrack: warning: {line}", file=sys.stderr)
     ev = score(aligned, setup, options=options)
     if args.json:
         print(to_json(ev))

@@ -37,8 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument(
         "--out",
-        type=Path,
         default=None,
+        metavar="FILE",
         help="track CSV to write ('-' = stdout); an existing file is replaced once the first row is due",
     )
     p.add_argument(
@@ -107,11 +107,13 @@ def run(args: argparse.Namespace) -> int:
             "give --background FILE or --background-frames N"
         )
     options = tracker_options_from_args(args)
-    to_stdout = args.out is not None and str(args.out) == "-"
+    # exactly "-" (not "./-", a file of that name)
+    to_stdout = args.out == "-"
+    out_path = None if args.out is None or to_stdout else Path(args.out)
     if to_stdout and args.jsonl == "-":
         raise UserError("--out - and --jsonl - both want standard output: send one of them to a file")
-    if args.out is not None and not to_stdout:
-        _check_writable(args.out, "--out")
+    if out_path is not None:
+        _check_writable(out_path, "--out")
     if args.jsonl is not None and args.jsonl != "-":
         _check_writable(Path(args.jsonl), "--jsonl")
     from armtrack.live.cli_options import build_sinks
@@ -121,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         options = replace(options, want_outline=True)
-    track_out = _LazyFile(None if args.out is None or to_stdout else args.out)
+    track_out = _LazyFile(out_path)
     json_out = _LazyFile(None if args.jsonl in (None, "-") else Path(args.jsonl))
     writer: TrackWriter | None = None
     capture = None
@@ -203,7 +205,7 @@ def run(args: argparse.Namespace) -> int:
     n = summary.tracked + summary.lost
     dropped = f", {capture.dropped} dropped by the capture" if capture is not None and capture.dropped else ""
     speed = f"; tracker {summary.fps:.0f} frames/s" if n else ""
-    wrote = f"; wrote {args.out}" if args.out is not None and not to_stdout else ""
+    wrote = f"; wrote {out_path}" if out_path is not None else ""
     print(
         ("armtrack: interrupted; " if summary.stopped == "interrupted" else "armtrack: ")
         + f"{summary.frames} frames{dropped}, {summary.tracked} tracking, {summary.lost} lost{speed}{wrote}",
@@ -211,7 +213,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if summary.stopped == "interrupted":
         return 130
-    if not n:
+    if not n and not summary.stopped:
         print(
             "armtrack: the arm was never found: every frame after the background period stayed "
             "'init' (is the person in view, and do the setup's camera pose and shoulder place them "
@@ -244,11 +246,14 @@ def _check_writable(path: Path, what: str) -> None:
     """Raise a UserError now, before any tracking, where ``path`` cannot be written."""
     if path.is_dir():
         raise UserError(f"cannot write {what} {path}: it is a folder (give a file name)")
-    folder = path.parent
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    writable = folder.is_dir() and os.access(folder, os.W_OK)
-    if not writable or (path.exists() and not os.access(path, os.W_OK)):
+    if path.exists():
+        writable = os.access(path, os.W_OK)  # its folder need not be (/dev/null)
+    else:
+        folder = path.parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        writable = folder.is_dir() and os.access(folder, os.W_OK)
+    if not writable:
         raise UserError(f"cannot write {what} {path}: no permission, or a file where a folder should be")
 
 

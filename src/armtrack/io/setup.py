@@ -264,6 +264,12 @@ def unknown_entries(data: Mapping[str, Any], path: Path | str = "<setup>") -> li
 
     out = []
     for name, value in data.items():
+        if name not in KNOWN_KEYS and not isinstance(value, Mapping):
+            out.append(
+                f"{path}: unknown key {name} outside any table is ignored "
+                "(keys go under [camera], [arm] or [start])"
+            )
+            continue
         if name not in KNOWN_KEYS:
             near = difflib.get_close_matches(name, list(KNOWN_KEYS), n=1)
             hint = f" (did you mean [{near[0]}]?)" if near else ""

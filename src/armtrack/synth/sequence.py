@@ -112,16 +112,17 @@ class SynthOptions:
             ("camera-distance", self.camera_distance, self.camera_distance > 0.3, "more than 0.3 (m)"),
             ("hfov", self.hfov_deg, 10 < self.hfov_deg < 150, "between 10 and 150 (degrees)"),
             ("wrist-bend", self.wrist_bend_deg, 0 <= self.wrist_bend_deg <= 60, "from 0 to 60 (degrees)"),
-            ("exposure", self.exposure, 0 < self.exposure <= 1, "above 0 and at most 1"),
+            ("exposure", self.exposure, 0 < self.exposure <= 1, "above 0 and at most 1"),  # API only
             ("look", self.look, self.look >= -1, "-1 (a drawn look) or more"),
         ]
         for name, value, ok, allowed in checks:
             if not ok:
-                raise UserError(f"synth: --{name} must be {allowed}, got {value}")
+                flag = name if name == "exposure" else f"--{name}"
+                raise UserError(f"synth: {flag} must be {allowed}, got {value}")
         if self.bvh_fps is not None and not (math.isfinite(self.bvh_fps) and self.bvh_fps > 0):
             raise UserError(f"synth: bvh_fps out of range, got {self.bvh_fps}")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
-            raise UserError(f"synth: jpeg quality must be in 1..100, got {self.jpeg_quality}")
+            raise UserError(f"synth: --jpeg must be from 1 to 100, got {self.jpeg_quality}")
         if self.other_arm not in OTHER_ARM:
             raise UserError(f"synth: other_arm must be one of {', '.join(OTHER_ARM)}, got {self.other_arm!r}")
         if self.sleeves not in SLEEVES:
@@ -375,6 +376,8 @@ def write_sequence(
     stale = sorted(frames_dir.glob("[0-9]" * 6 + ".png")) if frames_dir.is_dir() else []
     for path in [*stale, out / "video.mp4"]:
         path.unlink(missing_ok=True)
+    if frames_dir.is_dir() and not any(frames_dir.iterdir()):
+        frames_dir.rmdir()  # an empty frames/ would be read before the video (``sequence_media``)
     save_setup(seq.setup, out / "setup.toml")
     tr = seq.truth
     write_truth(
