@@ -486,3 +486,42 @@ def test_an_arm_never_found_says_so(scene: Scene, capsys: pytest.CaptureFixture[
     assert "the arm was never found" in err and "0 tracking, 0 lost" in err
     _, rows = _rows(out)
     assert [r[2] for r in rows] == ["init"] * 10
+
+
+def test_dropped_frames_in_a_live_run_get_rows_whose_times_run_forward(
+    scene: Scene, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A capture that drops frames, its times at 90 frames/s (``--fps 90``) where the setup says
+    30: the dropped frames' rows come in order, their times between their neighbours' (they took
+    the setup's rate, and time ran backwards)."""
+    import armtrack.live.capture as capture_module
+    from armtrack.live.capture import CapturedFrame, LatestFrameCapture
+
+    drop = {scene.start + 5, scene.start + 6, scene.start + 20}
+
+    class DroppingCapture(LatestFrameCapture):
+        def __init__(self, source: object, *, fps: float | None = None, realtime: bool = True) -> None:
+            self.error = None
+            self._frames = (i for i in range(len(scene.seq)) if i not in drop)
+
+        def read(self, timeout: float | None = None) -> CapturedFrame | None:
+            i = next(self._frames, None)
+            return None if i is None else CapturedFrame(scene.seq.render(i), i, i / 90.0, 0)
+
+        @property
+        def dropped(self) -> int:
+            return len(drop)
+
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(capture_module, "LatestFrameCapture", DroppingCapture)
+    out = scene.work / "dropping.csv"
+    argv = [str(scene.dir / "video.mp4"), "--setup", str(scene.setup), "--out", str(out), "--realtime"]
+    code, _, err = _run(capsys, *argv, "--fps", "90")
+    assert code == 0, err
+    _, rows = _rows(out)
+    frames = [int(r[0]) for r in rows]
+    assert frames == list(range(scene.start, len(scene.seq)))
+    np.testing.assert_allclose([float(r[1]) for r in rows], np.array(frames) / 90.0, atol=1e-6)
+    assert all(r[2] == "lost" and r[3] == "" for r in rows if int(r[0]) in drop)
