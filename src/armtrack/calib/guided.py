@@ -12,7 +12,7 @@ taken to be level (no roll).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TextIO
 
@@ -205,7 +205,7 @@ def ask_guided(
 
 class answers_reader:  # noqa: N801 (a reader, called as the functions beside it are)
     """A ``read`` for :func:`ask_guided` giving comma-separated answers in turn (then None);
-    ``left`` counts those not asked for (a pan after a tilt that looks at the shoulder).
+    ``left`` holds those not asked for (a pan after a tilt that looks at the shoulder).
 
     Raises
     ------
@@ -214,12 +214,11 @@ class answers_reader:  # noqa: N801 (a reader, called as the functions beside it
     """
 
     def __init__(self, text: str) -> None:
-        parts: Sequence[str] = [p for p in text.split(",")] if text.strip() else []
-        if len(parts) > len(_QUESTIONS):
+        self._parts = text.split(",") if text.strip() else []
+        if len(self._parts) > len(_QUESTIONS):
             raise UserError(
-                f"--answers: at most {len(_QUESTIONS)} answers (D,H,S,TILT,PAN), got {len(parts)}"
+                f"--answers: at most {len(_QUESTIONS)} answers (D,H,S,TILT,PAN), got {len(self._parts)}"
             )
-        self._parts = list(parts)
         self._next = 0
 
     def __call__(self) -> str | None:

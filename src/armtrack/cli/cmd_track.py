@@ -152,6 +152,9 @@ def run(args: argparse.Namespace) -> int:
         last_row: list[tuple[int, float]] = []
         frame_s = 1.0 / (args.fps or setup.camera.fps or 30.0)
 
+        def open_writer() -> TrackWriter:
+            return TrackWriter(sys.stdout if to_stdout else track_out.open())
+
         def write(image: object, result: FrameResult) -> None:
             nonlocal writer
             if result.frame >= first_row or tracker.background is not None:
@@ -159,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
                     if writer is None:
                         # opened at the first row: a setup or source that fails before it leaves
                         # an earlier track of the same name as it was
-                        writer = TrackWriter(sys.stdout if to_stdout else track_out.open())
+                        writer = open_writer()
                     # a live capture drops frames the tracker could not take: FORMATS.md wants a
                     # row for every frame, so those get rows with nothing known, their times
                     # between those of the rows around them
@@ -188,6 +191,9 @@ def run(args: argparse.Namespace) -> int:
             should_stop=lambda: live.wants_stop,
             should_search=live.take_search_request,
         )
+        if args.out is not None and writer is None and summary.stopped:
+            # stopped before the first row: the header alone, as for a track of no frames
+            writer = open_writer()
     finally:
         if progress is not None:
             progress.close()
@@ -198,10 +204,6 @@ def run(args: argparse.Namespace) -> int:
         track_out.close()
         json_out.close()
         live.close()
-    if args.out is not None and writer is None and summary.stopped:
-        # stopped before the first row: the header alone, as for a track of no frames
-        TrackWriter(sys.stdout if to_stdout else track_out.open())
-        track_out.close()
     n = summary.tracked + summary.lost
     dropped = f", {capture.dropped} dropped by the capture" if capture is not None and capture.dropped else ""
     speed = f"; tracker {summary.fps:.0f} frames/s" if n else ""

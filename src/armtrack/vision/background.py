@@ -93,7 +93,8 @@ class BackgroundModel:
     _inv_luma: F32Array
     _chroma_offset: F32Array
     _shadow_tol: F32Array
-    #: Where the shadow test averages the chroma departures (None: nowhere).
+    #: Where the shadow test averages the chroma departures, with ``shadow_average="noisy"``
+    #: (None: nowhere; with ``"always"`` the options say it: everywhere for a window above 1).
     _shadow_averaged: NDArray[np.bool_] | None = None
     #: The chroma's standard deviation (the larger of Cr's and Cb's), (H, W).
     _chroma_sigma: F32Array | None = None
@@ -163,14 +164,16 @@ def build_model(
     # they stay per pixel)
     window = options.shadow_window_px
     chroma_sigma = np.maximum(sigma32[..., 1], sigma32[..., 2])
+    averaged: NDArray[np.bool_] | None = None
     if options.shadow_average == "always":
-        averaged = np.ones(chroma_sigma.shape, dtype=bool)
+        noise = chroma_sigma / window  # no map to keep: :func:`_suppress_shadows` reads the options
     else:
-        averaged = chroma_sigma > _NOISY * options.min_sigma_chroma
+        noisy = chroma_sigma > _NOISY * options.min_sigma_chroma
         # a noisy camera is noisy over whole regions: a stray pixel (a flickering edge) is not one
         kernel = np.ones((window, window), np.uint8)
-        averaged = np.asarray(cv2.morphologyEx(averaged.astype(np.uint8), cv2.MORPH_OPEN, kernel), dtype=bool)
-    noise = np.where(averaged, chroma_sigma / window, chroma_sigma)
+        noisy = np.asarray(cv2.morphologyEx(noisy.astype(np.uint8), cv2.MORPH_OPEN, kernel), dtype=bool)
+        noise = np.where(noisy, chroma_sigma / window, chroma_sigma)
+        averaged = noisy if window > 1 and noisy.any() else None
     shadow_tol = options.shadow_chroma_tol + options.t_chroma * noise
     return BackgroundModel(
         mean32,
@@ -184,7 +187,7 @@ def build_model(
         inv_luma,
         chroma_offset,
         shadow_tol.astype(np.float32),
-        averaged if window > 1 and averaged.any() else None,
+        averaged,
         chroma_sigma,
     )
 
@@ -306,33 +309,31 @@ def _suppress_shadows(
 ) -> None:
     """Set to 0 the foreground pixels of ``mask`` (in place) that are explained as a shadow."""
     x0, y0, x1, y1 = roi
-    lo, hi = model.options.shadow_ratio
-    rel = float(model.options.shadow_chroma_rel)
+    opts = model.options
+    lo, hi = float(opts.shadow_ratio[0]), float(opts.shadow_ratio[1])
+    rel = float(opts.shadow_chroma_rel)
+    inv_luma, offset = model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1]
+    window = opts.shadow_window_px
     averaged = model._shadow_averaged
-    if averaged is None or not averaged[y0:y1, x0:x1].any():
+    if opts.shadow_average == "always" and window > 1:
+        if not mask.any():
+            return
+        assert model._chroma_sigma is not None
+        sigma = model._chroma_sigma[y0:y1, x0:x1]
+        tol0, t_c = float(opts.shadow_chroma_tol), float(opts.t_chroma)
+        vals = _shadow_candidates(mask, ycc, inv_luma, offset, sigma, tol0, t_c, rel, lo, hi)
+        # the window's departures, count and summed squared departures (a box filter's means:
+        # the box's area cancels in every ratio of them)
+        box = (window, window)
+        means = np.asarray(cv2.blur(vals, box, borderType=cv2.BORDER_CONSTANT), dtype=np.float32)
+        _clear_similar(mask, ycc, vals, means, sigma, tol0, t_c, rel, window // 2)
+    elif averaged is None or not averaged[y0:y1, x0:x1].any():
         # per pixel, in one pass over the foreground pixels only
-        inv_luma, offset = model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1]
         tol = model._shadow_tol[y0:y1, x0:x1]
-        _clear_shadows(mask, ycc, inv_luma, offset, tol, rel, float(lo), float(hi))
+        _clear_shadows(mask, ycc, inv_luma, offset, tol, rel, lo, hi)
     elif mask.any():
-        opts = model.options
-        inv_luma, offset = model._inv_luma[y0:y1, x0:x1], model._chroma_offset[y0:y1, x0:x1]
-        window = opts.shadow_window_px
-        if opts.shadow_average == "always":
-            assert model._chroma_sigma is not None
-            sigma = model._chroma_sigma[y0:y1, x0:x1]
-            tol0, t_c = float(opts.shadow_chroma_tol), float(opts.t_chroma)
-            limits = (tol0, t_c, rel, float(lo), float(hi))
-            vals = _shadow_candidates(mask, ycc, inv_luma, offset, sigma, *limits)
-            # the window's departures, count and summed squared departures (a box filter's
-            # means: the box's area cancels in every ratio of them)
-            box = (window, window)
-            means = np.asarray(cv2.blur(vals, box, borderType=cv2.BORDER_CONSTANT), dtype=np.float32)
-            _clear_similar(mask, ycc, vals, means, sigma, tol0, t_c, rel, window // 2)
-        else:
-            tol, where = model._shadow_tol[y0:y1, x0:x1], averaged[y0:y1, x0:x1]
-            ratios = (float(lo), float(hi))
-            _clear_shadows_averaged(mask, ycc, inv_luma, offset, tol, where, rel, *ratios, window)
+        tol, where = model._shadow_tol[y0:y1, x0:x1], averaged[y0:y1, x0:x1]
+        _clear_shadows_averaged(mask, ycc, inv_luma, offset, tol, where, rel, lo, hi, window)
 
 
 @njit(cache=True, nogil=True)
