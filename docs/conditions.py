@@ -46,6 +46,7 @@ CONDITIONS: list[tuple[str, dict[str, object], dict[str, object]]] = [
     ("the other arm moving (the clip's own; for reaches a slow sway)", {"other_arm": "moving"}, {}),
     ("long sleeves (the forearm in the shirt's colour)", {"sleeves": "long"}, {}),
     ("other looks (skin, clothes, walls and light drawn per sequence)", {"look": -1}, {}),
+    ("JPEG quality 75 (twenty-first session)", {"jpeg_quality": 75}, {}),
     ("setup: upper arm and forearm each measured 2 cm long", {}, {"lengths_m": (0.02, 0.02, 0.0)}),
     ("setup: upper arm and forearm each measured 2 cm short", {}, {"lengths_m": (-0.02, -0.02, 0.0)}),
     ("setup: hand measured 2 cm long", {}, {"lengths_m": (0.0, 0.0, 0.02)}),

@@ -525,3 +525,23 @@ def test_dropped_frames_in_a_live_run_get_rows_whose_times_run_forward(
     assert frames == list(range(scene.start, len(scene.seq)))
     np.testing.assert_allclose([float(r[1]) for r in rows], np.array(frames) / 90.0, atol=1e-6)
     assert all(r[2] == "lost" and r[3] == "" for r in rows if int(r[0]) in drop)
+
+
+def test_a_compressed_video_is_noted_once_and_lossless_frames_are_not(
+    scene: Scene, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # the sequence's video is MPEG-4 (its chroma's noise quantised away), its frames PNG
+    for source, compressed in ((scene.dir / "video.mp4", True), (scene.dir / "frames", False)):
+        code, _, err = _run(capsys, str(source), "--setup", str(scene.setup))
+        assert code == 0, err
+        notes = [line for line in err.splitlines() if line.startswith("armtrack: note: ")]
+        assert notes == (["armtrack: note: " + NOTE] if compressed else []), err
+        # told it is not compressed, the tracker does not look
+        code, _, err = _run(capsys, str(source), "--setup", str(scene.setup), "--compressed", "no")
+        assert code == 0 and "note:" not in err, err
+
+
+NOTE = (
+    "the video looks compressed (the empty scene's colours do not flicker): the colour test allows "
+    "3 grey levels of noise (--compressed)"
+)

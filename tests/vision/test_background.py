@@ -1,5 +1,7 @@
 """The background model against known statistics, and the foreground it gives."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -232,3 +234,80 @@ def test_a_dark_sleeve_is_kept_by_the_averaged_relative_test_and_a_tinted_shadow
     assert masks["relative"][14:46, 74:106].mean() > 0.95
     # the mean is over the shadow candidates only: the sleeve's edge keeps its full departure
     assert masks["relative"][14:46, 70].mean() > 0.9
+
+
+def _learned(frames, options=None):
+    learner = BackgroundLearner()
+    for f in frames:
+        learner.add(f)
+    return learner.model(options or BackgroundOptions())
+
+
+def _frozen_chroma_frames(rng, n=40, shape=(60, 80)):
+    """Frames whose luminance flickers while their chroma stays put, as a codec leaves them:
+    the noise added along the grey axis (equal in B, G and R) moves Y alone."""
+    base = np.full(shape + (3,), 110.0)
+    base[:, :, 2] += 50.0  # a reddish wall
+    out = []
+    for _ in range(n):
+        grey = np.round(rng.normal(0, 2.0, shape))[..., None]
+        out.append(np.clip(base + grey, 0, 255).astype(np.uint8))
+    return out
+
+
+def test_frozen_chroma_share_tells_a_compressed_stream_from_a_camera():
+    from armtrack.vision.background import frozen_chroma_share
+
+    rng = np.random.default_rng(3)
+    _, noisy = _frames(rng)
+    frozen = _frozen_chroma_frames(rng)
+    for frames, low, high in ((noisy, 0.0, 0.01), (frozen, 0.9, 1.0)):
+        learner = BackgroundLearner()
+        for f in frames:
+            learner.add(f)
+        share = frozen_chroma_share(learner._mean, learner._m2 / (learner.count - 1))
+        assert low <= share <= high
+    # a still picture (nothing varies) says nothing
+    still = np.full((20, 30, 3), 100.0)
+    assert frozen_chroma_share(still, np.zeros_like(still)) == 0.0
+
+
+def test_compressed_chroma_raises_the_chroma_floor_and_nothing_else():
+    rng = np.random.default_rng(4)
+    _, noisy = _frames(rng)
+    frozen = _frozen_chroma_frames(rng)
+    camera = _learned(noisy)
+    assert not camera.chroma_compressed
+    assert camera.sigma[..., 1:].min() < 3.0  # the camera's own spread (about 1.7), unfloored
+    stream = _learned(frozen)
+    assert stream.chroma_compressed
+    assert stream.sigma[..., 1:].min() == pytest.approx(3.0)
+    # the luminance's floor and spread are as without the detection
+    plain = _learned(frozen, BackgroundOptions(compressed="no"))
+    assert not plain.chroma_compressed
+    assert plain.sigma[..., 1:].min() == pytest.approx(1.5)
+    np.testing.assert_array_equal(stream.sigma[..., 0], plain.sigma[..., 0])
+    # too few learning frames say nothing of it, unless the user says so
+    assert not _learned(frozen[:5]).chroma_compressed
+    assert _learned(frozen[:5], BackgroundOptions(compressed="yes")).chroma_compressed
+    assert _learned(noisy, BackgroundOptions(compressed="yes")).sigma[..., 1:].min() == pytest.approx(3.0)
+    with pytest.raises(ValueError, match="compressed"):
+        BackgroundOptions(compressed="maybe")
+
+
+def test_compressed_floor_clears_a_codecs_chroma_shift_but_not_a_colour():
+    rng = np.random.default_rng(5)
+    frozen = _frozen_chroma_frames(rng)
+    opts = BackgroundOptions(gain_compensation=False, shadow_suppression=False)
+    test = frozen[0].astype(float)
+    # a block's chroma shifted as a codec's re-coding shifts it (B up, R down: Cb and Cr about 8
+    # levels), and a square of another colour of the same brightness
+    test[10:20, 10:20, 0] += 16
+    test[10:20, 10:20, 2] -= 10
+    test[30:50, 40:60, 0] += 60
+    test[30:50, 40:60, 2] -= 35
+    frame = np.clip(test, 0, 255).astype(np.uint8)
+    for options, shifted in ((opts, 1.0), (replace(opts, compressed="no"), 0.0)):
+        mask, _ = foreground_mask(_learned(frozen, options), frame)
+        assert mask[10:20, 10:20].mean() == pytest.approx(1.0 - shifted)
+        assert mask[30:50, 40:60].mean() == 1.0

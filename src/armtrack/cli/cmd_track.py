@@ -152,11 +152,20 @@ def run(args: argparse.Namespace) -> int:
         last_row: list[tuple[int, float]] = []
         frame_s = 1.0 / (args.fps or setup.camera.fps or 30.0)
 
+        noted: list[str] = []  # the tracker's notes printed so far
+
         def open_writer() -> TrackWriter:
             return TrackWriter(sys.stdout if to_stdout else track_out.open())
 
         def write(image: object, result: FrameResult) -> None:
             nonlocal writer
+            while len(tracker.notes) > len(noted):
+                noted.append(tracker.notes[len(noted)])
+                note = f"armtrack: note: {noted[-1]}"
+                if progress is not None:
+                    progress.write(note, file=sys.stderr)  # above the bar, not through it
+                else:
+                    print(note, file=sys.stderr, flush=True)
             if result.frame >= first_row or tracker.background is not None:
                 if args.out is not None:
                     if writer is None:

@@ -39,6 +39,14 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         f"than {AUTO_SHADOW_ARM_SHARE * 100:.0f}%% of the arm for shadow at the start pose)",  # argparse's %%
     )
     g.add_argument("--no-shadows", action="store_true", help="the same as --shadows off")
+    g.add_argument(
+        "--compressed",
+        choices=("auto", "yes", "no"),
+        default=bg.compressed,
+        help="whether the video is compressed (JPEG, MJPEG, H.264), whose codec shifts the colours "
+        "around a person: auto tells it from the empty scene's frames (its colours' noise gone); "
+        "then the colour test allows more",
+    )
     g.add_argument("--no-gain", action="store_true", help="do not compensate global gain/exposure changes")
     g.add_argument(
         "--shadow-window",
@@ -133,6 +141,7 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             gain_compensation=not args.no_gain,
             shadow_window_px=args.shadow_window,
             shadow_chroma_rel=args.shadow_chroma,
+            compressed=args.compressed,
         ),
         measurement=replace(_DEFAULT.measurement, points_per_edge=args.points_per_edge, offsets=offsets),
         dynamics=replace(

@@ -269,9 +269,11 @@ class Tracker:
         #: The share of the arm the shadow test took for shadow at the first pose tracked from
         #: (None: not measured); above ``shadow_arm_share``, the test is off from then on.
         self.shadow_share: float | None = None
-        #: Said on the first frame reported after the shadow test was turned off (by a start or
-        #: by a search that found the arm).
-        self._shadow_note = ""
+        #: What the tracker chose by itself about the video, in order (the background's chroma
+        #: taken for a compressed stream's, the shadow test turned off by a start or by a search
+        #: that found the arm); each is also said once, in the next frame's reason.
+        self.notes: list[str] = []
+        self._note = ""
         compile_kernels(self.setup, self.options)
 
     # ------------------------------------------------------------------ background
@@ -280,6 +282,16 @@ class Tracker:
 
     def finish_background(self) -> None:
         self.background = self._learner.model(self.options.background)
+        bg = self.background.options
+        if self.background.chroma_compressed and bg.compressed == "auto":  # told, not asked for
+            self._add_note(
+                f"the video looks compressed (the empty scene's colours do not flicker): the colour "
+                f"test allows {bg.compressed_min_sigma_chroma:g} grey levels of noise (--compressed)"
+            )
+
+    def _add_note(self, note: str) -> None:
+        self.notes.append(note)
+        self._note = f"{self._note}; {note}" if self._note else note
 
     @property
     def camera(self) -> Camera:
@@ -326,6 +338,14 @@ class Tracker:
     # ------------------------------------------------------------------ per frame
     def process(self, frame_bgr: NDArray[np.uint8], time_s: float, frame: int) -> FrameResult:
         """Track one frame and say what is known of the arm."""
+        result = self._process(frame_bgr, time_s, frame)
+        if self._note:
+            reason = f"{result.reason}; {self._note}" if result.reason else self._note
+            self._note = ""
+            return replace(result, reason=reason)
+        return result
+
+    def _process(self, frame_bgr: NDArray[np.uint8], time_s: float, frame: int) -> FrameResult:
         if self.background is None:
             if frame < self.setup.background_frames:
                 self.learn_background(frame_bgr)
@@ -538,9 +558,7 @@ class Tracker:
         self.shadow_share = _shadow_share(model, frame_bgr, limbs)
         if self.shadow_share is not None and self.shadow_share > share_max:
             self.background = replace(model, options=replace(model.options, shadow_suppression=False))
-            self._shadow_note = (
-                f"the shadow test is off: it took {self.shadow_share:.0%} of the arm for shadow"
-            )
+            self._add_note(f"the shadow test is off: it took {self.shadow_share:.0%} of the arm for shadow")
 
     def _learn_hand(self, frame_bgr: NDArray[np.uint8], fg: Foreground, joints: JointPositions) -> None:
         """The hand's own colours, where the forearm at ``joints`` is sleeved: kept only where
@@ -1033,9 +1051,6 @@ class Tracker:
         meas: Measurements | None,
         stage_ms: dict[str, float],
     ) -> FrameResult:
-        if self._shadow_note:  # once, on the first frame after the shadow test was turned off
-            reason = f"{reason}; {self._shadow_note}" if reason else self._shadow_note
-            self._shadow_note = ""
         if status == "lost":
             # what the filter holds now is not to be trusted: leave the positions unknown
             return FrameResult(frame, time_s, status, reason, stage_ms=stage_ms)

@@ -38,6 +38,18 @@ class BackgroundOptions:
     #: in the learning frames must not turn every later flicker into foreground.
     min_sigma_luma: float = 2.5
     min_sigma_chroma: float = 1.5
+    #: Whether the frames come from a compressed stream (JPEG, MJPEG, H.264): ``auto``, where
+    #: the learning frames show it (the luminance's noise alive but the chroma frozen at more
+    #: than ``chroma_frozen_share`` of the pixels: a codec quantises the chroma's small changes
+    #: away); ``yes``; ``no``. A foreground re-codes the blocks it enters, and that shifts the
+    #: chroma of the background around it by more than the stream's still frames show (at JPEG
+    #: quality 40, 7 to 11 levels, past the default 4 x 1.5): there the chroma's floor is
+    #: ``compressed_min_sigma_chroma``.
+    compressed: str = "auto"
+    compressed_min_sigma_chroma: float = 3.0
+    #: Synthetic JPEG over a textured scene: 0 uncompressed, 0.05 at quality 90, 0.25 at 75, 0.5
+    #: at 40 (a flat wall at quality 40 loses the luminance's noise too, and says nothing).
+    chroma_frozen_share: float = 0.1
     #: Estimate and undo a global luminance gain per frame.
     gain_compensation: bool = True
     #: Treat darker pixels of unchanged chromaticity as background (shadows).
@@ -66,6 +78,8 @@ class BackgroundOptions:
             raise ValueError(f"shadow_window_px must be an odd number >= 1, got {self.shadow_window_px}")
         if self.shadow_average not in ("noisy", "always"):
             raise ValueError(f"shadow_average must be 'noisy' or 'always', got {self.shadow_average!r}")
+        if self.compressed not in ("auto", "yes", "no"):
+            raise ValueError(f"compressed must be 'auto', 'yes' or 'no', got {self.compressed!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +112,9 @@ class BackgroundModel:
     _shadow_averaged: NDArray[np.bool_] | None = None
     #: The chroma's standard deviation (the larger of Cr's and Cb's), (H, W).
     _chroma_sigma: F32Array | None = None
+    #: Whether the frames count as a compressed stream's (``options.compressed``; the chroma's
+    #: floor then ``options.compressed_min_sigma_chroma``).
+    chroma_compressed: bool = False
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -141,7 +158,15 @@ def build_model(
     mean: NDArray[np.float64], var: NDArray[np.float64], frames: int, options: BackgroundOptions
 ) -> BackgroundModel:
     """A model from per-pixel mean and variance of Y, Cr, Cb ((H, W, 3) arrays)."""
-    floors = np.array([options.min_sigma_luma, options.min_sigma_chroma, options.min_sigma_chroma])
+    compressed = options.compressed == "yes" or (
+        options.compressed == "auto"
+        and frames >= _MIN_FRAMES_FROZEN
+        and frozen_chroma_share(mean, var) > options.chroma_frozen_share
+    )
+    chroma_floor = options.min_sigma_chroma
+    if compressed:
+        chroma_floor = max(chroma_floor, options.compressed_min_sigma_chroma)
+    floors = np.array([options.min_sigma_luma, chroma_floor, chroma_floor])
     sigma = np.maximum(np.sqrt(np.maximum(var, 0.0)), floors)
     thresholds = np.array([options.t_luma, options.t_chroma, options.t_chroma])
     # |v - mean| <= T sigma  <=>  ceil(mean - T sigma) <= v <= floor(mean + T sigma) for integer v
@@ -168,7 +193,7 @@ def build_model(
     if options.shadow_average == "always":
         noise = chroma_sigma / window  # no map to keep: :func:`_suppress_shadows` reads the options
     else:
-        noisy = chroma_sigma > _NOISY * options.min_sigma_chroma
+        noisy = chroma_sigma > _NOISY * chroma_floor
         # a noisy camera is noisy over whole regions: a stray pixel (a flickering edge) is not one
         kernel = np.ones((window, window), np.uint8)
         noisy = np.asarray(cv2.morphologyEx(noisy.astype(np.uint8), cv2.MORPH_OPEN, kernel), dtype=bool)
@@ -189,7 +214,27 @@ def build_model(
         shadow_tol.astype(np.float32),
         averaged,
         chroma_sigma,
+        bool(compressed),
     )
+
+
+#: Fewer learning frames than this say nothing of frozen chroma (a few equal values by chance).
+_MIN_FRAMES_FROZEN = 10
+
+
+def frozen_chroma_share(mean: NDArray[np.float64], var: NDArray[np.float64]) -> float:
+    """Of the pixels whose luminance varied over the learning frames (and is neither black nor
+    saturated), the share whose chroma did not change at all: 0 for a camera's raw frames,
+    whose noise reaches every channel, and a good share for a compressed stream's, whose codec
+    quantises the chroma's small changes away while the luminance's survive. 0 where too few
+    pixels vary to tell (a still picture, a black frame)."""
+    luma = mean[..., 0]
+    live = (var[..., 0] > 0.25) & (luma > 16.0) & (luma < 240.0)
+    n_live = int(np.count_nonzero(live))
+    if n_live < 0.1 * live.size:
+        return 0.0
+    frozen = (var[..., 1] < 1e-9) & (var[..., 2] < 1e-9) & live
+    return int(np.count_nonzero(frozen)) / n_live
 
 
 _LUMA_BGR = np.array([0.114, 0.587, 0.299])
