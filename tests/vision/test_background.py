@@ -291,8 +291,9 @@ def test_compressed_chroma_raises_the_chroma_floor_and_nothing_else():
     assert not _learned(frozen[:5]).chroma_compressed
     assert _learned(frozen[:5], BackgroundOptions(compressed="yes")).chroma_compressed
     assert _learned(noisy, BackgroundOptions(compressed="yes")).sigma[..., 1:].min() == pytest.approx(3.0)
-    with pytest.raises(ValueError, match="compressed"):
-        BackgroundOptions(compressed="maybe")
+    for bad in ({"compressed": "maybe"}, {"compressed_min_sigma_chroma": 0.0}, {"chroma_frozen_share": 1.0}):
+        with pytest.raises(ValueError, match="compressed|frozen"):
+            BackgroundOptions(**bad)
 
 
 def test_compressed_floor_clears_a_codecs_chroma_shift_but_not_a_colour():

@@ -80,6 +80,12 @@ class BackgroundOptions:
             raise ValueError(f"shadow_average must be 'noisy' or 'always', got {self.shadow_average!r}")
         if self.compressed not in ("auto", "yes", "no"):
             raise ValueError(f"compressed must be 'auto', 'yes' or 'no', got {self.compressed!r}")
+        if not self.compressed_min_sigma_chroma > 0:
+            raise ValueError(
+                f"compressed_min_sigma_chroma must be positive, got {self.compressed_min_sigma_chroma}"
+            )
+        if not 0.0 <= self.chroma_frozen_share < 1.0:
+            raise ValueError(f"chroma_frozen_share must be from 0 to below 1, got {self.chroma_frozen_share}")
 
 
 @dataclass(frozen=True, eq=False)
