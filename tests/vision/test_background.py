@@ -278,7 +278,7 @@ def test_compressed_chroma_raises_the_chroma_floor_and_nothing_else():
     frozen = _frozen_chroma_frames(rng)
     camera = _learned(noisy)
     assert not camera.chroma_compressed
-    assert camera.sigma[..., 1:].min() < 3.0  # the camera's own spread (about 1.7), unfloored
+    assert camera.sigma[..., 1:].min() < 3.0  # the camera's own spread, below the compressed floor
     stream = _learned(frozen)
     assert stream.chroma_compressed
     assert stream.sigma[..., 1:].min() == pytest.approx(3.0)
@@ -308,7 +308,8 @@ def test_compressed_floor_clears_a_codecs_chroma_shift_but_not_a_colour():
     test[30:50, 40:60, 0] += 60
     test[30:50, 40:60, 2] -= 35
     frame = np.clip(test, 0, 255).astype(np.uint8)
-    for options, shifted in ((opts, 1.0), (replace(opts, compressed="no"), 0.0)):
+    # the shifted block is background with the compressed floor, foreground without it
+    for options, kept in ((opts, 0.0), (replace(opts, compressed="no"), 1.0)):
         mask, _ = foreground_mask(_learned(frozen, options), frame)
-        assert mask[10:20, 10:20].mean() == pytest.approx(1.0 - shifted)
+        assert mask[10:20, 10:20].mean() == pytest.approx(kept)
         assert mask[30:50, 40:60].mean() == 1.0
