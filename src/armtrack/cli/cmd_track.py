@@ -152,20 +152,19 @@ def run(args: argparse.Namespace) -> int:
         last_row: list[tuple[int, float]] = []
         frame_s = 1.0 / (args.fps or setup.camera.fps or 30.0)
 
-        noted: list[str] = []  # the tracker's notes printed so far
+        noted = 0  # how many of the tracker's notes are printed
 
         def open_writer() -> TrackWriter:
             return TrackWriter(sys.stdout if to_stdout else track_out.open())
 
         def write(image: object, result: FrameResult) -> None:
-            nonlocal writer
-            while len(tracker.notes) > len(noted):
-                noted.append(tracker.notes[len(noted)])
-                note = f"armtrack: note: {noted[-1]}"
+            nonlocal writer, noted
+            for note in tracker.notes[noted:]:
                 if progress is not None:
-                    progress.write(note, file=sys.stderr)  # above the bar, not through it
+                    progress.write(f"armtrack: note: {note}", file=sys.stderr)  # above the bar
                 else:
-                    print(note, file=sys.stderr, flush=True)
+                    print(f"armtrack: note: {note}", file=sys.stderr, flush=True)
+            noted = len(tracker.notes)
             if result.frame >= first_row or tracker.background is not None:
                 if args.out is not None:
                     if writer is None:

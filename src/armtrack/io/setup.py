@@ -264,16 +264,16 @@ def unknown_entries(data: Mapping[str, Any], path: Path | str = "<setup>") -> li
 
     out = []
     for name, value in data.items():
-        if name not in KNOWN_KEYS and not isinstance(value, Mapping):
-            out.append(
-                f"{path}: unknown key {name} outside any table is ignored "
-                "(keys go under [camera], [arm] or [start])"
-            )
-            continue
         if name not in KNOWN_KEYS:
-            near = difflib.get_close_matches(name, list(KNOWN_KEYS), n=1)
-            hint = f" (did you mean [{near[0]}]?)" if near else ""
-            out.append(f"{path}: unknown table [{name}] is ignored{hint}")
+            if not isinstance(value, Mapping):
+                out.append(
+                    f"{path}: unknown key {name} outside any table is ignored "
+                    "(keys go under [camera], [arm] or [start])"
+                )
+            else:
+                near = difflib.get_close_matches(name, list(KNOWN_KEYS), n=1)
+                hint = f" (did you mean [{near[0]}]?)" if near else ""
+                out.append(f"{path}: unknown table [{name}] is ignored{hint}")
             continue
         if not isinstance(value, Mapping):
             continue  # _table reports it

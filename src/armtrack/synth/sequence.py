@@ -97,28 +97,27 @@ class SynthOptions:
             raise UserError(f"synth: motion must be one of {', '.join(MOTIONS)}, got {self.motion!r}")
         if self.motion == "mocap" and self.bvh is None:
             raise UserError("synth: motion 'mocap' needs a BVH file (--bvh FILE)")
-        # (the option's name on the command line, its value, whether it is good, what it must be)
+        # (the option as the user names it, its value, whether it is good, what it must be)
         checks = [
-            ("seconds", self.seconds, self.seconds > 0, "positive"),
-            ("speed", self.speed, self.speed > 0, "positive"),
-            ("fps", self.fps, self.fps > 0, "positive"),
-            ("width", self.width, self.width >= 16, "at least 16"),
-            ("height", self.height, self.height >= 16, "at least 16"),
-            ("noise", self.noise, self.noise >= 0, "0 or more"),
-            ("flicker", self.flicker, 0 <= self.flicker < 0.5, "from 0 to below 0.5"),
-            ("motion-blur", self.motion_blur, self.motion_blur >= 0, "0 or more"),
-            ("background-frames", self.background_frames, self.background_frames >= 0, "0 or more"),
-            ("hold", self.hold_s, self.hold_s >= 0, "0 or more"),
-            ("camera-distance", self.camera_distance, self.camera_distance > 0.3, "more than 0.3 (m)"),
-            ("hfov", self.hfov_deg, 10 < self.hfov_deg < 150, "between 10 and 150 (degrees)"),
-            ("wrist-bend", self.wrist_bend_deg, 0 <= self.wrist_bend_deg <= 60, "from 0 to 60 (degrees)"),
-            ("exposure", self.exposure, 0 < self.exposure <= 1, "above 0 and at most 1"),  # API only
-            ("look", self.look, self.look >= -1, "-1 (a drawn look) or more"),
+            ("--seconds", self.seconds, self.seconds > 0, "positive"),
+            ("--speed", self.speed, self.speed > 0, "positive"),
+            ("--fps", self.fps, self.fps > 0, "positive"),
+            ("--width", self.width, self.width >= 16, "at least 16"),
+            ("--height", self.height, self.height >= 16, "at least 16"),
+            ("--noise", self.noise, self.noise >= 0, "0 or more"),
+            ("--flicker", self.flicker, 0 <= self.flicker < 0.5, "from 0 to below 0.5"),
+            ("--motion-blur", self.motion_blur, self.motion_blur >= 0, "0 or more"),
+            ("--background-frames", self.background_frames, self.background_frames >= 0, "0 or more"),
+            ("--hold", self.hold_s, self.hold_s >= 0, "0 or more"),
+            ("--camera-distance", self.camera_distance, self.camera_distance > 0.3, "more than 0.3 (m)"),
+            ("--hfov", self.hfov_deg, 10 < self.hfov_deg < 150, "between 10 and 150 (degrees)"),
+            ("--wrist-bend", self.wrist_bend_deg, 0 <= self.wrist_bend_deg <= 60, "from 0 to 60 (degrees)"),
+            ("exposure", self.exposure, 0 < self.exposure <= 1, "above 0 and at most 1"),  # API only: no flag
+            ("--look", self.look, self.look >= -1, "-1 (a drawn look) or more"),
         ]
         for name, value, ok, allowed in checks:
             if not ok:
-                flag = name if name == "exposure" else f"--{name}"
-                raise UserError(f"synth: {flag} must be {allowed}, got {value}")
+                raise UserError(f"synth: {name} must be {allowed}, got {value}")
         if self.bvh_fps is not None and not (math.isfinite(self.bvh_fps) and self.bvh_fps > 0):
             raise UserError(f"synth: bvh_fps out of range, got {self.bvh_fps}")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:

@@ -273,7 +273,7 @@ class Tracker:
         #: taken for a compressed stream's, the shadow test turned off by a start or by a search
         #: that found the arm); each is also said once, in the next frame's reason.
         self.notes: list[str] = []
-        self._note = ""
+        self._notes_said = 0
         compile_kernels(self.setup, self.options)
 
     # ------------------------------------------------------------------ background
@@ -284,14 +284,10 @@ class Tracker:
         self.background = self._learner.model(self.options.background)
         bg = self.background.options
         if self.background.chroma_compressed and bg.compressed == "auto":  # told, not asked for
-            self._add_note(
+            self.notes.append(
                 f"the video looks compressed (the empty scene's colours do not flicker): the colour "
                 f"test allows {bg.compressed_min_sigma_chroma:g} grey levels of noise (--compressed)"
             )
-
-    def _add_note(self, note: str) -> None:
-        self.notes.append(note)
-        self._note = f"{self._note}; {note}" if self._note else note
 
     @property
     def camera(self) -> Camera:
@@ -339,11 +335,11 @@ class Tracker:
     def process(self, frame_bgr: NDArray[np.uint8], time_s: float, frame: int) -> FrameResult:
         """Track one frame and say what is known of the arm."""
         result = self._process(frame_bgr, time_s, frame)
-        if self._note:
-            reason = f"{result.reason}; {self._note}" if result.reason else self._note
-            self._note = ""
-            return replace(result, reason=reason)
-        return result
+        if len(self.notes) == self._notes_said:
+            return result
+        new = "; ".join(self.notes[self._notes_said :])
+        self._notes_said = len(self.notes)
+        return replace(result, reason=f"{result.reason}; {new}" if result.reason else new)
 
     def _process(self, frame_bgr: NDArray[np.uint8], time_s: float, frame: int) -> FrameResult:
         if self.background is None:
@@ -558,7 +554,9 @@ class Tracker:
         self.shadow_share = _shadow_share(model, frame_bgr, limbs)
         if self.shadow_share is not None and self.shadow_share > share_max:
             self.background = replace(model, options=replace(model.options, shadow_suppression=False))
-            self._add_note(f"the shadow test is off: it took {self.shadow_share:.0%} of the arm for shadow")
+            self.notes.append(
+                f"the shadow test is off: it took {self.shadow_share:.0%} of the arm for shadow"
+            )
 
     def _learn_hand(self, frame_bgr: NDArray[np.uint8], fg: Foreground, joints: JointPositions) -> None:
         """The hand's own colours, where the forearm at ``joints`` is sleeved: kept only where
