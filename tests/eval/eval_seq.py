@@ -40,8 +40,10 @@ class Seq:
         elbow: np.ndarray | None = None,
         status: list[str] | None = None,
         first: int = START,
+        hand_std: np.ndarray | None = None,
     ) -> Path:
-        """A track CSV from ``first`` on; NaN rows are written as empty values."""
+        """A track CSV from ``first`` on; NaN rows are written as empty values; ``hand_std``
+        (N, 3) fills the hand tip's standard deviations."""
         elbow = self.elbow if elbow is None else elbow
         with path.open("w", newline="", encoding="utf-8") as fh:
             writer = TrackWriter(fh)
@@ -55,6 +57,7 @@ class Seq:
                         elbow_world=elbow[i] if known else None,
                         wrist_world=self.wrist[i] if known else None,
                         hand_world=hand[i] if known else None,
+                        hand_std_world=hand_std[i] if known and hand_std is not None else None,
                     )
                 )
         return path

@@ -17,6 +17,7 @@ KEYS = {
     "time_to_first_loss_s", "loss_episodes", "longest_recovery_s",
     "longest_recovery_in_view_s", "lost_at_end", "marks",
     "repeatability_std_m", "jitter_std_m", "jitter_std_axes_m",
+    "hand_std_within_2_share", "hand_std_z_median", "hand_std_auc",
 }  # fmt: skip
 
 

@@ -12,6 +12,7 @@ from eval_seq import FPS, HOLD, MARKS_WORLD, ROUNDS, START, Seq
 
 from armtrack.errors import UserError
 from armtrack.eval.metrics import EvalOptions, align, evaluate, score
+from armtrack.eval.report import format_table, to_json
 from armtrack.io.setup import load_setup
 from armtrack.io.track_csv import read_table
 
@@ -237,3 +238,43 @@ def test_bad_tables_raise_user_errors(seq: Seq, tmp_path):
         align(truth, read_table(path), setup, options=EvalOptions(skip_seconds=1000.0))
     with pytest.raises(UserError, match="--loss-threshold must be positive"):
         EvalOptions(loss_threshold_m=0.0)
+
+
+def test_reported_std_of_honest_gaussian_errors_scores_as_honest(seq: Seq, tmp_path):
+    rng = np.random.default_rng(3)
+    n = len(seq.frame)
+    std = rng.uniform(0.005, 0.02, size=(n, 3))
+    hand = seq.hand + std * rng.standard_normal((n, 3))
+    ev = _evaluate(seq, seq.write_track(tmp_path / "t.csv", hand, hand_std=std))
+    m = 3 * (n - START)  # axes scored
+    # a binomial share of m draws, and the median of |z| for a standard normal
+    assert abs(ev.hand_std_within_2_share - 0.9545) < 3 * math.sqrt(0.9545 * 0.0455 / m)
+    assert ev.hand_std_z_median == pytest.approx(0.6745, abs=0.04)
+    assert ev.hand_std_auc is None  # every frame within 10 cm: no wrong frame to tell apart
+    assert "hand errors within 2 reported std" in format_table(ev)
+    assert json.loads(to_json(ev))["hand_std_z_median"] == pytest.approx(ev.hand_std_z_median)
+
+
+def test_reported_std_scores_overconfidence_and_telling_wrong_frames_apart(seq: Seq, tmp_path):
+    n = len(seq.frame)
+    hand = seq.hand.copy()
+    hand[:, 0] += 0.03  # every frame 3 cm off along x
+    hand[300:400, 1] += 0.2  # a stretch 20 cm off
+    std = np.full((n, 3), 0.01)
+    # 3 standard deviations off along x: none within 2 on that axis; y and z exactly right
+    ev = _evaluate(seq, seq.write_track(tmp_path / "t.csv", hand, hand_std=std))
+    assert ev.hand_std_within_2_share == pytest.approx(2 / 3 - 100 / (3 * (n - START)), abs=1e-9)
+    assert ev.hand_std_z_median == 0.0
+    assert ev.hand_std_auc == 0.5  # all alike: ties count half
+    std[300:400] = 0.2  # the wrong frames say so
+    ev = _evaluate(seq, seq.write_track(tmp_path / "t.csv", hand, hand_std=std))
+    assert ev.hand_std_auc == 1.0
+    std[300:400] = 0.001  # ... or say the opposite
+    ev = _evaluate(seq, seq.write_track(tmp_path / "t.csv", hand, hand_std=std))
+    assert ev.hand_std_auc == 0.0
+
+
+def test_a_track_without_reported_std_has_no_uncertainty_figures(seq: Seq, tmp_path):
+    ev = _evaluate(seq, seq.write_track(tmp_path / "t.csv", seq.hand))
+    assert ev.hand_std_within_2_share is None and ev.hand_std_z_median is None and ev.hand_std_auc is None
+    assert "reported std" not in format_table(ev)

@@ -32,3 +32,8 @@ def test_reach_at_the_papers_pace_within_the_issue_figures() -> None:
     assert ev.tracked_share == 1.0
     assert ev.time_to_first_loss_s is None
     assert ev.status_lost_share == 0.0
+    # the reported hand-tip standard deviations are honest about these errors: measured 87 % of
+    # the axes' errors within 2 of them and a median error of 0.50 of them (an honest Gaussian:
+    # 95 % and 0.67); the filter's own spread, unscaled, gave 63 % and 1.26
+    assert ev.hand_std_within_2_share is not None and ev.hand_std_within_2_share >= 0.8
+    assert ev.hand_std_z_median is not None and 0.3 <= ev.hand_std_z_median <= 0.8

@@ -24,7 +24,8 @@ from armtrack.geometry.arm import (
 from armtrack.synth.sequence import Sequence, SynthOptions, make_sequence
 from armtrack.tracking.acquire import mirror_poses
 from armtrack.tracking.result import FrameResult
-from armtrack.tracking.tracker import Tracker, TrackerOptions, _branch_depths, _jumped_limbs
+from armtrack.tracking.tracker import Tracker, TrackerOptions, _jumped_limbs
+from armtrack.tracking.uncertainty import branch_depths
 
 
 def _track_from_mirror(options: TrackerOptions) -> list[tuple[FrameResult, float]]:
@@ -128,11 +129,11 @@ def _track_through_a_jump(
         post, meas, geom_last, t_meas = update(chart, prior, geom, levels, end_on)  # type: ignore[arg-type]
         if frame[0] == jump_at and geom is not None and post is not None:  # the frame's own update
             pose = pose_from_angles(chart, post.mean[:N_ANGLES])[0]
-            depths = np.array(_branch_depths(camera, joint_positions(arm, pose)))
+            depths = np.array(branch_depths(camera, joint_positions(arm, pose)))
             (mirror,) = [
                 m
                 for m in mirror_poses(camera, arm, pose)
-                if np.all(np.array(_branch_depths(camera, joint_positions(arm, m))) * depths < 0)
+                if np.all(np.array(branch_depths(camera, joint_positions(arm, m))) * depths < 0)
             ]
             mean = post.mean.copy()
             mean[:N_ANGLES] = angles_from_pose(chart, mirror)
@@ -143,7 +144,7 @@ def _track_through_a_jump(
 
     def recording(pose: ArmPose, *args: Any, **kwargs: Any) -> Any:
         if refined is not None and frame[0] == jump_at:
-            upper, fore = _branch_depths(camera, joint_positions(arm, pose))
+            upper, fore = branch_depths(camera, joint_positions(arm, pose))
             refined.append((float(np.sign(upper)), float(np.sign(fore))))
         return refine(pose, *args, **kwargs)
 
@@ -173,13 +174,13 @@ def test_the_branch_depths_change_sign_with_the_mirror_images() -> None:
     seq = make_sequence(SynthOptions(motion="reach", seconds=1.0, seed=1))
     camera, arm = seq.setup.camera, seq.setup.arm
     truth = joint_positions(arm, pose_from_positions(arm, seq.truth.elbow[-1], seq.truth.hand[-1]))
-    upper, fore = _branch_depths(camera, truth)
+    upper, fore = branch_depths(camera, truth)
     assert min(abs(upper), abs(fore)) > 0.05
     mirrors = [
         joint_positions(arm, m)
         for m in mirror_poses(camera, arm, pose_from_positions(arm, truth.elbow, truth.hand))
     ]
-    depths = [_branch_depths(camera, m) for m in mirrors]
+    depths = [branch_depths(camera, m) for m in mirrors]
     # the four poses with the same joint images: each limb on either branch, as far from its
     # branch point (the upper arm's depth is the elbow's, so the same whichever way the forearm goes)
     assert sorted((np.sign(u), np.sign(f)) for u, f in depths) == sorted(

@@ -23,7 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="score a track CSV against ground truth (3D error, line of sight, repeatability, losses)",
         description=(
             "Score TRACK_CSV against the truth.csv and setup.toml of SEQ_DIR (or --truth and --setup). "
-            "Errors in metres/percent, times in seconds."
+            "Errors in metres/percent, times in seconds. A track with hand_std_* columns is also "
+            "scored on how honest those standard deviations are."
         ),
         formatter_class=DefaultsFormatter,
     )

@@ -48,6 +48,14 @@ Repeatability (truth with a ``mark`` column)
     deviation of the track hand about each hold's mean (sum of squares over all holds divided
     by ``n_frames - n_holds``); ``jitter_std_m`` is its RMS over the axes. The paper's
     "resolution" (about 1 cm) is the closest figure it gives.
+The reported uncertainty (tracks with ``hand_std_x``, ``hand_std_y``, ``hand_std_z``; None otherwise)
+    Over the scored frames whose track hand and standard deviations ``s`` are known (``s > 0``),
+    with ``z = |e_hand| / s`` per axis: ``hand_std_within_2_share``, the share of the axes' ``z``
+    at most 2 (95.4 % for an honest Gaussian); ``hand_std_z_median``, the median of ``z`` over
+    frames and axes (0.67 for an honest Gaussian); and ``hand_std_auc``, the chance that a frame
+    that is not tracked reports a larger uncertainty (the RMS of ``s`` over the axes) than a
+    tracked one, ties counting half: 0.5 says the figure tells nothing of the error, 1 that it
+    tells the wrong frames apart (None without both kinds of frame).
 ``n_frames``, ``fps``, ``duration_s``
     The number of frames scored, the frame rate, and ``n_frames / fps``.
 """
@@ -60,6 +68,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.stats import rankdata
 
 from armtrack.errors import UserError
 from armtrack.io.setup import Setup
@@ -117,6 +126,9 @@ class Aligned:
         Truth, world frame, metres.
     track_elbow_world, track_hand_world : (N, 3) arrays
         Track, world frame, metres; NaN rows where the track has no value.
+    track_hand_std_world : (N, 3) array or None
+        The track's reported standard deviation of the hand tip per axis, metres (NaN rows where
+        unknown); None if the track has no ``hand_std_*`` columns.
     status : tuple of str, length N, or None
         Track status per frame ("" where the track has no row); None if it has no status column.
     mark : (N,) int array or None
@@ -134,6 +146,7 @@ class Aligned:
     status: tuple[str, ...] | None
     mark: IntArray | None
     fps: float
+    track_hand_std_world: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.frame)
@@ -237,6 +250,9 @@ class Evaluation:
     repeatability_std_m: float
     jitter_std_m: float
     jitter_std_axes_m: FloatArray
+    hand_std_within_2_share: float | None = None
+    hand_std_z_median: float | None = None
+    hand_std_auc: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready figures: floats, ints, bools, lists and None (for NaN or infinity)."""
@@ -350,6 +366,7 @@ def align(truth: Table, track: Table, setup: Setup, *, options: EvalOptions | No
     rows = t_order[pos] if len(sorted_frames) else np.zeros(len(frames), np.int64)
 
     def track_joint(name: str) -> FloatArray:
+        # also the hand tip's reported standard deviations, hand_std_x/y/z
         values = _joint(track, name)[rows] if len(sorted_frames) else np.full((len(frames), 3), np.nan)
         values = np.where(found[:, None], values, np.nan)
         # A partly empty joint is unknown as a whole.
@@ -379,6 +396,9 @@ def align(truth: Table, track: Table, setup: Setup, *, options: EvalOptions | No
         status=status,
         mark=mark,
         fps=fps,
+        track_hand_std_world=track_joint("hand_std")
+        if all(f"hand_std_{a}" in track.columns for a in "xyz")
+        else None,
     )
 
 
@@ -406,6 +426,26 @@ def _stats(values: FloatArray) -> tuple[float, float, float]:
     if len(v) == 0:
         return math.nan, math.nan, math.nan
     return float(np.sqrt(np.mean(v**2))), float(np.median(v)), float(np.max(v))
+
+
+def uncertainty_scores(aligned: Aligned, err: FrameErrors) -> tuple[float | None, float | None, float | None]:
+    """``hand_std_within_2_share``, ``hand_std_z_median`` and ``hand_std_auc`` (module docstring)."""
+    std = aligned.track_hand_std_world
+    if std is None:
+        return None, None, None
+    with np.errstate(invalid="ignore"):
+        known = np.all(np.isfinite(aligned.track_hand_world), axis=1) & np.all(std > 0, axis=1)
+    if not known.any():
+        return None, None, None
+    z = np.abs(aligned.track_hand_world[known] - aligned.truth_hand_world[known]) / std[known]
+    spread = np.sqrt(np.mean(std[known] ** 2, axis=1))
+    right = err.tracked[known]
+    auc = None
+    if right.any() and not right.all():
+        ranks = rankdata(spread)  # ties share their mean rank
+        n_wrong = int(np.sum(~right))
+        auc = float((np.sum(ranks[~right]) - n_wrong * (n_wrong + 1) / 2) / (n_wrong * np.sum(right)))
+    return float(np.mean(z <= 2.0)), float(np.median(z)), auc
 
 
 def _runs(mask: NDArray[np.bool_]) -> tuple[IntArray, IntArray]:
@@ -516,6 +556,7 @@ def score(aligned: Aligned, setup: Setup, *, options: EvalOptions | None = None)
     mark_stds = np.array([m.std_3d_m for m in marks])
     mark_stds = mark_stds[np.isfinite(mark_stds)]
     rep = float(np.mean(mark_stds)) if len(mark_stds) else math.nan
+    within_2, z_median, auc = uncertainty_scores(aligned, err)
 
     return Evaluation(
         n_frames=n,
@@ -544,6 +585,9 @@ def score(aligned: Aligned, setup: Setup, *, options: EvalOptions | None = None)
         repeatability_std_m=rep,
         jitter_std_m=jitter,
         jitter_std_axes_m=jitter_axes,
+        hand_std_within_2_share=within_2,
+        hand_std_z_median=z_median,
+        hand_std_auc=auc,
     )
 
 

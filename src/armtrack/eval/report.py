@@ -72,6 +72,23 @@ def format_table(ev: Evaluation, *, track_path: str | Path | None = None) -> str
         ("jitter std within holds", _cm(ev.jitter_std_m), f"~{_cm(PAPER_RESOLUTION_STD_M)} (resolution)")
     )
 
+    if ev.hand_std_within_2_share is not None:
+        # against what an honest Gaussian gives, and what a figure that tells nothing gives
+        z, auc = ev.hand_std_z_median, ev.hand_std_auc
+        rows += [
+            (
+                "hand errors within 2 reported std",
+                f"{_pct(100 * ev.hand_std_within_2_share)} (honest: 95.45 %)",
+                "",
+            ),
+            ("  median error / reported std", "-" if z is None else f"{z:.2f} (honest: 0.67)", ""),
+            (
+                f"  chance a frame off by {thr}+ reports more",
+                "-" if auc is None else f"{auc:.2f} (blind: 0.5)",
+                "",
+            ),
+        ]
+
     head = ("figure", "armtrack", "paper")
     w0 = max(len(head[0]), *(len(r[0]) for r in rows))
     w1 = max(len(head[1]), *(len(r[1]) for r in rows))

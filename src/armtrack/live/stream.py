@@ -24,7 +24,7 @@ one bundle with ``bundle=True``); ``f`` = float32, ``i`` = int32, ``s`` = string
 | `/armtrack/wrist`      | `f f f`     | wrist centre x y z (m)                                    |
 | `/armtrack/angles`     | `f f f f f` | upper-arm az., el.; forearm az., el.; elbow flexion (rad) |
 | `/armtrack/velocities` | `f f f f`   | angular velocities of the two segment directions (rad/s)  |
-| `/armtrack/hand_std`   | `f f f`     | standard deviation of the hand tip along x y z (m)        |
+| `/armtrack/hand_std`   | `f f f`     | reported standard deviation of the hand tip, x y z (m)    |
 
 `/armtrack/frame` and `/armtrack/status` come every frame; the others only when the value
 is known (not during ``init`` or while ``lost``), so a receiver keeps the last known position.

@@ -34,7 +34,9 @@ class FrameResult:
     velocities : (4,) array or None
         Angular velocities of the two segment directions in their tangent charts, rad/s.
     hand_std_world : (3,) array or None
-        Standard deviation of the hand tip along world x, y, z, metres.
+        Reported standard deviation of the hand tip along world x, y, z, metres: the root mean
+        square error about ``hand_world`` that :mod:`armtrack.tracking.uncertainty` expects,
+        mirror images in depth included.
     nis : float
         Normalised innovation squared per measurement (about 1 when the model explains the image).
     outline_uv_px : list of (K, 2) arrays

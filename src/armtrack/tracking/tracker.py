@@ -63,6 +63,7 @@ from armtrack.geometry.outline import cone_outline
 from armtrack.geometry.setup import Setup
 from armtrack.tracking.acquire import AcquireOptions, mirror_poses, propose_poses, tip_poses
 from armtrack.tracking.result import FrameResult
+from armtrack.tracking.uncertainty import UncertaintyOptions, branch_depths, report, search_doubt
 from armtrack.vision.background import (
     BackgroundLearner,
     BackgroundModel,
@@ -204,7 +205,7 @@ class TrackerOptions:
     mirror_velocity: bool = True
     #: Where a frame's update has taken a limb across to its other branch in depth (its far end
     #: at least this far, metres, from the branch point, where the limb lies square to its camera
-    #: ray, both where the prediction put it and where the update did: :func:`_branch_depths`),
+    #: ray, both where the prediction put it and where the update did: :func:`branch_depths`),
     #: the estimate's mirror images on the predicted branch are refined beside it as in the mirror
     #: check, and one that explains more than ``jump_margin`` contour points more replaces it
     #: (None: never). "The update" includes a re-anchor to a found hand tip on that frame; only
@@ -219,6 +220,8 @@ class TrackerOptions:
     #: 0.2). Measured, it did not pay (README, "Other looks"): with the test off, the cast
     #: shadows are foreground too (4 to 9 % of the other pixels on a reach), and may hide the edges.
     shadow_arm_share: float | None = None
+    #: How the hand tip's reported standard deviations are made from the filter's.
+    uncertainty: UncertaintyOptions = field(default_factory=UncertaintyOptions)
 
 
 @dataclass
@@ -228,6 +231,9 @@ class _Track:
     time_s: float
     bad_frames: int = 0
     colours: tuple[LimbColours, LimbColours] | None = None
+    #: Each limb's doubt, the chance that it lies the other way in depth (module
+    #: :mod:`armtrack.tracking.uncertainty`).
+    doubt: tuple[float, float] = (0.0, 0.0)
 
 
 #: A pose found by a search and refined: (contour points it explains, its hand's x, the track
@@ -382,7 +388,7 @@ class Tracker:
         if found is None:
             return FrameResult(frame, time_s, status, "no foreground in view")
         ms = {"search": (time.perf_counter() - t0) * 1e3}
-        best = _best_found(found, opts.reacquire_points, opts.tie_points)
+        best = _best_found(found, opts.reacquire_points, opts.tie_points, self.camera, self.setup.arm)
         if best is None:
             return FrameResult(frame, time_s, status, reason, stage_ms=ms)
         _, _, track, meas = best
@@ -663,7 +669,9 @@ class Tracker:
             stage_ms["search"] = (time.perf_counter() - t4) * 1e3
             # a replacement must explain clearly more than the estimate, mirror-image ties included
             floor = max(support * judged + opts.tie_points, opts.reacquire_points)
-            redetected = _best_found([f for f in found or [] if f[0] >= floor], floor, opts.tie_points)
+            redetected = _best_found(
+                [f for f in found or [] if f[0] >= floor], floor, opts.tie_points, self.camera, self.setup.arm
+            )
         self._since_mirror += 1
         mirrored = None
         jumped = None
@@ -712,7 +720,8 @@ class Tracker:
             track.bad_frames = 0
         post = _apply_joint_limits(chart, post, opts.max_elbow_flexion)
         chart, post = _recentred(chart, post)
-        self._track = _Track(chart, post, time_s, track.bad_frames, track.colours)
+        doubt = redetected[2].doubt if redetected is not None else track.doubt
+        self._track = _Track(chart, post, time_s, track.bad_frames, track.colours, doubt)
         status = "lost" if track.bad_frames >= opts.lose_frames else "tracking"
         return self._result(frame, time_s, status, reason, chart, post, meas, stage_ms)
 
@@ -729,7 +738,7 @@ class Tracker:
         both refined from the same loose prior (the estimate's own fit is held by the filter's
         tighter prior, so comparing with it would favour it); None where none does.
 
-        ``keep_branch`` (limb index to the sign of its far end's depth, as :func:`_branch_depths`
+        ``keep_branch`` (limb index to the sign of its far end's depth, as :func:`branch_depths`
         gives it) keeps only the mirror images on those branches, whatever their hand's distance,
         and takes one that explains more than ``jump_margin`` points more."""
         opts = self.options
@@ -741,7 +750,7 @@ class Tracker:
         def wanted(joints: JointPositions) -> bool:
             if keep_branch is None:
                 return float(np.linalg.norm(joints.hand - hand)) >= opts.mirror_min_m
-            depths = _branch_depths(self.camera, joints)
+            depths = branch_depths(self.camera, joints)
             return all(math.copysign(1.0, depths[limb]) == sign for limb, sign in keep_branch.items())
 
         others = [
@@ -1034,7 +1043,7 @@ class Tracker:
     ) -> FrameResult:
         track.bad_frames += 1
         chart, state = _recentred(track.chart, prior)
-        self._track = _Track(chart, state, time_s, track.bad_frames, track.colours)
+        self._track = _Track(chart, state, time_s, track.bad_frames, track.colours, track.doubt)
         status = "lost" if track.bad_frames >= self.options.lose_frames else "tracking"
         return self._result(frame, time_s, status, reason, chart, state, None, stage_ms)
 
@@ -1058,7 +1067,18 @@ class Tracker:
             (joints.elbow - joints.shoulder) / arm.upper_arm_length,
             (joints.hand - joints.elbow) / arm.hand_reach,
         )
-        hand_cov = d_joints[2] @ state.cov[:N_ANGLES, :N_ANGLES] @ d_joints[2].T
+        # the limbs' doubts move on with the track's state; the report weighs the mirror images
+        track = self._track
+        assert track is not None
+        hand_cov, track.doubt = report(
+            self.camera,
+            arm,
+            joints,
+            d_joints,
+            state.cov[:N_ANGLES, :N_ANGLES],
+            track.doubt,
+            self.options.uncertainty,
+        )
         ang = joint_angles(pose)
         angles = np.array(
             [ang.upper_azimuth, ang.upper_elevation, ang.fore_azimuth, ang.fore_elevation, ang.elbow_flexion]
@@ -1111,8 +1131,11 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     upper_points = np.zeros(len(geom.uv_px), dtype=bool)
     rows = (meas.jacobian, meas.d_expected_d_bias, meas.residual, meas.informative, meas.contour_index)
     _sample_rows(*rows, upper_points, 1.0, 1.0, 1.0, 1.0, N_STATE, BIAS_UPPER, BIAS_FORE)
-    # the exponential map and the joints away from a chart's centre
-    joint_positions_with_jacobian(shape, chart, np.full(N_ANGLES, 0.01))
+    # the exponential map and the joints away from a chart's centre, and the report of the hand
+    # tip's uncertainty with and without doubt
+    joints, d_joints = joint_positions_with_jacobian(shape, chart, np.full(N_ANGLES, 0.01))
+    for doubt in ((0.0, 0.0), (0.5, 0.5)):
+        report(setup.camera, shape, joints, d_joints, np.eye(N_ANGLES), doubt, options.uncertainty)
     _leave_out_ambiguous(meas, _BodyLevel((np.ones((4, 4), np.uint8),) * 2, 1), upper_points)
     # the hand tip's rays, with and without the rest of the body to keep clear of
     blob = blur_level(np.ones((8, 8), np.uint8))
@@ -1137,24 +1160,12 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
         limb_masks(fg.ycc, fg.mask, [removing] * k)
 
 
-def _branch_depths(camera: Camera, joints: JointPositions) -> tuple[float, float]:
-    """Each limb's far end's depth along its camera ray, metres, from the ray's point nearest the
-    limb's near end (the upper arm's elbow from the shoulder, the hand tip from the elbow):
-    negative toward the camera, 0 where the limb lies square to its ray, where its two mirror
-    images in depth meet."""
-    out = []
-    for near, far in ((joints.shoulder, joints.elbow), (joints.elbow, joints.hand)):
-        ray = far - camera.position
-        out.append(float(ray @ (far - near)) / math.sqrt(float(ray @ ray)))
-    return out[0], out[1]
-
-
 def _jumped_limbs(
     camera: Camera, predicted: JointPositions, updated: JointPositions, min_m: float
 ) -> dict[int, float]:
     """The limbs that the update took across to the other branch in depth, at least ``min_m``
     from the branch point on either side, each with the sign of its depth as predicted."""
-    before, after = _branch_depths(camera, predicted), _branch_depths(camera, updated)
+    before, after = branch_depths(camera, predicted), branch_depths(camera, updated)
     return {
         limb: math.copysign(1.0, b)
         for limb, (b, a) in enumerate(zip(before, after, strict=True))
@@ -1326,11 +1337,14 @@ def _leave_out_ambiguous(
     )
 
 
-def _best_found(found: list[_Found], floor: float, tie_points: float) -> _Found | None:
+def _best_found(
+    found: list[_Found], floor: float, tie_points: float, camera: Camera, shape: ArmShape
+) -> _Found | None:
     """The found pose that explains the most contour points, if at least ``floor``.
 
     Mirror images explain the image alike: among the poses within ``tie_points`` of the best,
-    the one whose hand is farthest in front, where people use their hands.
+    the one whose hand is farthest in front, where people use their hands. Its track starts
+    doubting the limbs that lie the other way in depth in another of those ties.
     """
     if not found:
         return None
@@ -1338,7 +1352,13 @@ def _best_found(found: list[_Found], floor: float, tie_points: float) -> _Found 
     if top < floor:
         return None
     ties = [f for f in found if f[0] >= top - tie_points]
-    return max(ties, key=lambda f: f[1])
+    best = max(ties, key=lambda f: f[1])
+
+    def joints(track: _Track) -> JointPositions:
+        return joint_positions(shape, pose_from_angles(track.chart, track.state.mean[:N_ANGLES])[0])
+
+    best[2].doubt = search_doubt(camera, joints(best[2]), [joints(f[2]) for f in ties if f is not best])
+    return best
 
 
 @dataclass(frozen=True, eq=False)
