@@ -25,8 +25,8 @@ from armtrack.tracking.tracker import _best_found, _Track
 from armtrack.tracking.uncertainty import (
     UncertaintyOptions,
     _depths_and_gradients,
+    _mirror_hands,
     branch_depths,
-    mirror_hands,
     report,
     search_doubt,
 )
@@ -146,16 +146,18 @@ def test_the_mirror_hands_are_those_of_the_mirror_poses() -> None:
         joints = _joints(list(rng.normal(size=3)), list(rng.normal(size=3)))
         signs = np.sign(branch_depths(CAMERA, joints))
         pose = pose_from_positions(SHAPE, joints.elbow, joints.hand)
-        expected = []
+        expected = {}
         for m in mirror_poses(CAMERA, SHAPE, pose):
             mj = joint_positions(SHAPE, m)
             flipped = tuple(bool(f) for f in np.sign(branch_depths(CAMERA, mj)) != signs)
             if flipped != (False, False):
-                expected.append((flipped, mj.hand))
-        got = [((u, f), h) for u, f, h in mirror_hands(CAMERA, SHAPE, joints)]
-        assert sorted(k for k, _ in got) == sorted(k for k, _ in expected)
-        for key, hand in got:
-            np.testing.assert_allclose(hand, dict(expected)[key], atol=1e-9)
+                expected[flipped] = mj.hand
+        flags, hands = _mirror_hands(
+            CAMERA.position, joints.shoulder, joints.elbow, joints.hand, SHAPE.hand_reach
+        )
+        assert sorted((bool(u), bool(f)) for u, f in flags) == sorted(expected)
+        for (u, f), hand in zip(flags, hands, strict=True):
+            np.testing.assert_allclose(hand, expected[(bool(u), bool(f))], atol=1e-9)
 
 
 def test_a_search_that_cannot_tell_a_mirror_image_apart_starts_the_track_in_doubt() -> None:

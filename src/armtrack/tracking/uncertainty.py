@@ -107,18 +107,6 @@ def report(
     return cov, (float(after[0]), float(after[1]))
 
 
-def mirror_hands(
-    camera: Camera, shape: ArmShape, joints: JointPositions
-) -> list[tuple[bool, bool, FloatArray]]:
-    """The hand tips of the estimate's mirror images in depth (those of
-    :func:`~armtrack.tracking.acquire.mirror_poses`, the estimate's own left out), each with
-    whether its upper arm and its forearm lie the other way in depth (:func:`branch_depths`)."""
-    flipped, hands = _mirror_hands(
-        camera.position, joints.shoulder, joints.elbow, joints.hand, shape.hand_reach
-    )
-    return [(bool(f[0]), bool(f[1]), h) for f, h in zip(flipped, hands, strict=True)]
-
-
 def search_doubt(camera: Camera, chosen: JointPositions, rivals: list[JointPositions]) -> tuple[float, float]:
     """The doubts a track found by a search starts with: one half for each limb that lies on the
     other side of its branch point in a rival the search could not tell from the pose chosen."""
