@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 from eval_seq import START, Seq
@@ -78,6 +79,19 @@ def test_plots_are_written(seq: Seq, tmp_path, capsys):
     for name in ("error.png", "xyz.png", "repeatability.png"):
         data = (plots / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+    # with reported standard deviations, xyz.png draws the band of 2 of them around the track
+    banded = seq.write_track(
+        tmp_path / "b.csv", seq.hand + [0.01, -0.01, 0.0], hand_std=np.full(seq.hand.shape, 0.02)
+    )
+    rc, _, _ = _run(capsys, str(banded), str(seq.dir), "--plots", str(tmp_path / "banded"))
+    assert rc == 0
+
+    # the band is the track's colour (C0, #1f77b4) at 20 % over white: BGR (240, 228, 210)
+    def tinted(path):
+        image = cv2.imread(str(path)).astype(int)
+        return float(np.mean(np.all(np.abs(image - [240, 228, 210]) <= 3, axis=2)))
+
+    assert tinted(tmp_path / "banded" / "xyz.png") > 0.02 and tinted(plots / "xyz.png") < 0.001
 
 
 @pytest.mark.parametrize(

@@ -67,9 +67,22 @@ def write_plots(
     plt.close(fig)
 
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    std = aligned.track_hand_std_world
     for k, (ax, name) in enumerate(zip(axes, "xyz", strict=True)):
-        ax.plot(t, aligned.truth_hand_world[:, k], "k", lw=1, label="truth")
-        ax.plot(t, aligned.track_hand_world[:, k], "C0", lw=1, label="track")
+        truth, track = aligned.truth_hand_world[:, k], aligned.track_hand_world[:, k]
+        ax.plot(t, truth, "k", lw=1, label="truth")
+        ax.plot(t, track, "C0", lw=1, label="track")
+        if std is not None and np.any(np.isfinite(std[:, k])):
+            band = 2.0 * std[:, k]
+            ax.fill_between(
+                t, track - band, track + band, color="C0", alpha=0.2, lw=0, label="track ± 2 reported std"
+            )
+            # the axis spans the positions, not a band that may reach far beyond them
+            both = np.concatenate([truth, track])
+            both = both[np.isfinite(both)]
+            if len(both):
+                margin = 0.1 * float(np.ptp(both)) + 0.05
+                ax.set_ylim(float(np.min(both)) - margin, float(np.max(both)) + margin)
         ax.set_ylabel(f"hand {name} (m)")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", fontsize="small")
