@@ -20,8 +20,9 @@ So the report takes, about the estimate,
   depth (:func:`branch_depths`) and ``sigma_b`` its standard deviation in the filter; the
   limbs' doubts taken as independent,
 
-as the mean square error about the estimate: ``k^2 C + sum_m w_m d_m d_m^T``, with ``d_m`` the
-mirror image's hand tip less the estimate's. A doubt lasts as long as its track (the image
+as the mean square error about the estimate: ``k^2 C + sum_m w_m d_m d_m^T``, with ``k`` the
+scale, ``C`` the filter's covariance, ``w_m`` the mirror image's weight and ``d_m`` its hand tip
+less the estimate's. A doubt lasts as long as its track (the image
 cannot tell a mirror image apart); a new track starts with none, but one found by a search
 starts doubting the limbs whose mirror image the search could not tell from it.
 """
