@@ -21,7 +21,7 @@ from armtrack.viz.display import (
     compose,
     layout_for,
 )
-from armtrack.viz.view3d import ARM_BGR, AXIS_BGR, HAND_BGR, view_camera
+from armtrack.viz.view3d import ARM_BGR, AXIS_BGR, HAND_BGR, STD_BGR, view_camera
 
 
 def _close(pixels: np.ndarray, colour: tuple[int, int, int], tol: int = 30) -> np.ndarray:
@@ -192,3 +192,24 @@ def test_composed_view_frame_rate(
     for i in range(15):
         view.get(frame, dataclasses.replace(tracking_result, frame=i))
     assert view.fps == pytest.approx(20.0)
+
+
+def test_bars_show_two_reported_standard_deviations_about_the_hand(
+    camera: Camera, arm: ArmShape, tracking_result: FrameResult
+) -> None:
+    hand = arm.shoulder_world + np.array([0.4, -0.3, 0.1])
+    res = dataclasses.replace(tracking_result, hand_world=hand, hand_std_world=np.array([0.05, 0.01, 2.0]))
+    out = compose(_black(), res, camera, arm)
+    lay = layout_for(480, 640)
+    for k, (half_m, rel) in enumerate(((0.1, 0.4), (0.02, -0.3), (4.0, 0.1))):
+        bx, by, bw, bh = lay.bar_rects[k]
+        row = out[by + bh + 3, bx : bx + bw]
+        cols = np.flatnonzero(_close(row, STD_BGR, tol=2))
+        end = bw / 2 + rel / 0.8 * bw / 2
+        lo, hi = (np.clip(end + s * half_m / 0.8 * bw / 2, 0, bw - 1) for s in (-1, 1))
+        assert cols.min() == pytest.approx(lo, abs=1.0) and cols.max() == pytest.approx(hi, abs=1.0)
+        assert len(cols) == cols.max() - cols.min() + 1  # one unbroken line
+    # no reported std, no whisker
+    out = compose(_black(), dataclasses.replace(res, hand_std_world=None), camera, arm)
+    bx, by, bw, bh = lay.bar_rects[0]
+    assert not _close(out[by + bh + 3, bx : bx + bw], STD_BGR, tol=2).any()

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from armtrack.geometry.arm import ArmShape
 from armtrack.geometry.camera import Camera
 from armtrack.tracking.result import FrameResult
-from armtrack.viz.view3d import AXIS_BGR, ViewPoint, draw_view3d, view_camera
+from armtrack.viz.view3d import AXIS_BGR, STD_BGR, ViewPoint, draw_view3d, view_camera
 
 FloatArray = NDArray[np.float64]
 ImageU8 = NDArray[np.uint8]
@@ -190,6 +190,7 @@ def _draw_bars(
     rel = (
         None if result.hand_world is None else np.asarray(result.hand_world, dtype=float) - arm.shoulder_world
     )
+    std = result.hand_std_world
     for k, (bx, by, bw, bh) in enumerate(layout.bar_rects):  # three axes
         cv2.putText(image, "XYZ"[k], (x0 + 10, by + bh - 1), _FONT, 0.55, TEXT_BGR, 1, cv2.LINE_AA)
         image[by : by + bh, bx : bx + bw] = BAR_TRACK_BGR
@@ -201,6 +202,14 @@ def _draw_bars(
             lo, hi = min(centre, end), max(centre, end)
             image[by : by + bh, lo : hi + 1] = AXIS_BGR[k]
             text = f"{rel[k]:+.3f} m"
+            if std is not None and np.isfinite(std[k]):
+                # 2 reported standard deviations either side of the bar's end, just below it
+                half = 2.0 * float(std[k]) / style.bar_range_m * (bw / 2.0)
+                left, right = (int(round(np.clip(end + sign * half, bx, bx + bw - 1))) for sign in (-1, 1))
+                y = by + bh + 3
+                image[y, left : right + 1] = STD_BGR
+                image[y - 2 : y + 3, left] = STD_BGR
+                image[y - 2 : y + 3, right] = STD_BGR
         image[by - 3 : by + bh + 3, centre : centre + 1] = TEXT_BGR
         cv2.putText(image, text, (bx + bw + 10, by + bh - 1), _FONT, 0.5, TEXT_BGR, 1, cv2.LINE_AA)
     cv2.putText(
