@@ -166,14 +166,14 @@ def test_a_search_that_cannot_tell_a_mirror_image_apart_starts_the_track_in_doub
     def found(agree: float, joints) -> tuple:
         pose = pose_from_positions(SHAPE, joints.elbow, joints.hand)
         track = _Track(ArmChart.at(pose), Gaussian(np.zeros(N_STATE), np.eye(N_STATE)), 0.0)
-        return (agree, float(joints.hand[0]), track, None)
+        return (agree, joints, track, None)
 
     # within the tie margin (0.5 contour points): the hand farther in front is taken, in doubt
     ties = [found(20.0, JOINTS), found(20.3, mirror)]
-    best = _best_found(ties, 10.0, 0.5, CAMERA, SHAPE)
-    assert best is max(ties, key=lambda f: f[1])
+    best = _best_found(ties, 10.0, 0.5, CAMERA)
+    assert best is max(ties, key=lambda f: f[1].hand[0])
     assert best[2].doubt == (0.0, 0.5)
     # clearly better: no doubt
     clear = [found(20.0, JOINTS), found(25.0, mirror)]
-    best = _best_found(clear, 10.0, 0.5, CAMERA, SHAPE)
+    best = _best_found(clear, 10.0, 0.5, CAMERA)
     assert best is clear[1] and best[2].doubt == (0.0, 0.0)

@@ -236,9 +236,9 @@ class _Track:
     doubt: tuple[float, float] = (0.0, 0.0)
 
 
-#: A pose found by a search and refined: (contour points it explains, its hand's x, the track
+#: A pose found by a search and refined: (contour points it explains, its joints, the track
 #: it starts, its last measurements).
-_Found = tuple[float, float, _Track, Measurements]
+_Found = tuple[float, JointPositions, _Track, Measurements]
 
 
 class Tracker:
@@ -388,7 +388,7 @@ class Tracker:
         if found is None:
             return FrameResult(frame, time_s, status, "no foreground in view")
         ms = {"search": (time.perf_counter() - t0) * 1e3}
-        best = _best_found(found, opts.reacquire_points, opts.tie_points, self.camera, self.setup.arm)
+        best = _best_found(found, opts.reacquire_points, opts.tie_points, self.camera)
         if best is None:
             return FrameResult(frame, time_s, status, reason, stage_ms=ms)
         _, _, track, meas = best
@@ -463,7 +463,7 @@ class Tracker:
             # the pose that explains the most of its contour: a limb hidden in a flat region
             # (inside the torso) explains nothing, however well the rest agrees
             agree = support * judged
-            found.append((agree, float(joints.hand[0]), _Track(chart, state, time_s, 0, colours), meas))
+            found.append((agree, joints, _Track(chart, state, time_s, 0, colours), meas))
         return found
 
     def _fresh_track(
@@ -670,7 +670,7 @@ class Tracker:
             # a replacement must explain clearly more than the estimate, mirror-image ties included
             floor = max(support * judged + opts.tie_points, opts.reacquire_points)
             redetected = _best_found(
-                [f for f in found or [] if f[0] >= floor], floor, opts.tie_points, self.camera, self.setup.arm
+                [f for f in found or [] if f[0] >= floor], floor, opts.tie_points, self.camera
             )
         self._since_mirror += 1
         mirrored = None
@@ -1337,9 +1337,7 @@ def _leave_out_ambiguous(
     )
 
 
-def _best_found(
-    found: list[_Found], floor: float, tie_points: float, camera: Camera, shape: ArmShape
-) -> _Found | None:
+def _best_found(found: list[_Found], floor: float, tie_points: float, camera: Camera) -> _Found | None:
     """The found pose that explains the most contour points, if at least ``floor``.
 
     Mirror images explain the image alike: among the poses within ``tie_points`` of the best,
@@ -1352,12 +1350,8 @@ def _best_found(
     if top < floor:
         return None
     ties = [f for f in found if f[0] >= top - tie_points]
-    best = max(ties, key=lambda f: f[1])
-
-    def joints(track: _Track) -> JointPositions:
-        return joint_positions(shape, pose_from_angles(track.chart, track.state.mean[:N_ANGLES])[0])
-
-    best[2].doubt = search_doubt(camera, joints(best[2]), [joints(f[2]) for f in ties if f is not best])
+    best = max(ties, key=lambda f: float(f[1].hand[0]))
+    best[2].doubt = search_doubt(camera, best[1], [f[1] for f in ties if f is not best])
     return best
 
 
