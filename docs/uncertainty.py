@@ -19,10 +19,9 @@ import multiprocessing as mp
 
 import numpy as np
 from devset import sequences, synth_fields, tracker_options
-from scipy.stats import rankdata
 
 from armtrack.eval.bench import limit_threads, track_sequence
-from armtrack.eval.metrics import EvalOptions
+from armtrack.eval.metrics import EvalOptions, std_honesty
 from armtrack.synth.sequence import SynthOptions, make_sequence
 
 
@@ -46,20 +45,17 @@ def figures(rows: np.ndarray) -> str:
     err, std = rows[:, 0], rows[:, 1]
     keep = np.all(std > 0, axis=1)
     err, std = err[keep], std[keep]
-    z = np.abs(err) / std
     spread = np.sqrt(np.mean(std**2, axis=1))
     right = np.linalg.norm(err, axis=1) < EvalOptions().loss_threshold_m
-    ranks = rankdata(spread)
-    n_wrong = int(np.sum(~right))
-    auc = (np.sum(ranks[~right]) - n_wrong * (n_wrong + 1) / 2) / max(n_wrong * int(np.sum(right)), 1)
-    parts = [f"{len(err):6d} frames: within 2 std {np.mean(z <= 2):6.1%}, median z {np.median(z):5.2f}"]
+    within_2, z_median, auc = std_honesty(err, std, right)
+    parts = [f"{len(err):6d} frames: within 2 std {within_2:6.1%}, median z {z_median:5.2f}"]
     for what, m in (("right", right), ("wrong", ~right)):
         if m.any():
+            w, z, _ = std_honesty(err[m], std[m], right[m])
             parts.append(
-                f"{what} ({np.mean(m):4.0%}) {np.mean(z[m] <= 2):6.1%} z {np.median(z[m]):5.2f} "
-                f"std {100 * np.median(spread[m]):5.1f} cm"
+                f"{what} ({np.mean(m):4.0%}) {w:6.1%} z {z:5.2f} std {100 * np.median(spread[m]):5.1f} cm"
             )
-    parts.append(f"AUC {auc:.3f}")
+    parts.append("AUC -" if auc is None else f"AUC {auc:.3f}")
     return "; ".join(parts)
 
 

@@ -437,12 +437,20 @@ def uncertainty_scores(aligned: Aligned, err: FrameErrors) -> tuple[float | None
         known = np.all(np.isfinite(aligned.track_hand_world), axis=1) & np.all(std > 0, axis=1)
     if not known.any():
         return None, None, None
-    z = np.abs(aligned.track_hand_world[known] - aligned.truth_hand_world[known]) / std[known]
-    spread = np.sqrt(np.mean(std[known] ** 2, axis=1))
-    right = err.tracked[known]
+    error = aligned.track_hand_world[known] - aligned.truth_hand_world[known]
+    return std_honesty(error, std[known], err.tracked[known])
+
+
+def std_honesty(
+    error: FloatArray, std: FloatArray, right: NDArray[np.bool_]
+) -> tuple[float, float, float | None]:
+    """The share of the axes' ``|error| / std`` at most 2, its median, and the chance that a frame
+    not ``right`` reports a larger RMS ``std`` than a ``right`` one, ties counting half (None
+    without both kinds); ``error`` and ``std`` (N, 3), known and ``std > 0``."""
+    z = np.abs(error) / std
     auc = None
     if right.any() and not right.all():
-        ranks = rankdata(spread)  # ties share their mean rank
+        ranks = rankdata(np.sqrt(np.mean(std**2, axis=1)))  # ties share their mean rank
         n_wrong = int(np.sum(~right))
         auc = float((np.sum(ranks[~right]) - n_wrong * (n_wrong + 1) / 2) / (n_wrong * np.sum(right)))
     return float(np.mean(z <= 2.0)), float(np.median(z)), auc
