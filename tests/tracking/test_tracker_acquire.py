@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
-import numpy as np
+import argparse
 
+import cv2
+import numpy as np
+import pytest
+from painted import painted_arm
+
+from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
 from armtrack.eval.bench import score_track, track_sequence
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
 from armtrack.io.setup import StartPose, paper_camera
 from armtrack.synth.sequence import SynthOptions, make_sequence
-from armtrack.tracking.acquire import mirror_poses, sphere_directions, tip_poses
-from armtrack.tracking.tracker import TrackerOptions
+from armtrack.tracking.acquire import mirror_poses, propose_poses, sphere_directions, tip_poses
+from armtrack.tracking.tracker import Tracker, TrackerOptions, image_scale
+from armtrack.vision.sampling import PyramidLevel, blur_level
 
 
 def test_a_setup_without_a_start_pose_finds_the_arm_by_itself() -> None:
@@ -121,3 +128,48 @@ def test_a_track_that_keeps_failing_is_searched_for_before_it_is_lost() -> None:
     late = frames_to_recover(TrackerOptions(redetect_support=None))
     assert early <= 3
     assert late >= TrackerOptions().lose_frames
+
+
+@pytest.mark.parametrize(
+    ("options", "scale"), [({}, 1.0), ({"camera_distance": 2.0}, 0.65), ({"width": 1280}, 2.0)]
+)
+def test_the_image_scale_is_the_arms_size_against_the_default_cameras(options: dict, scale: float) -> None:
+    setup = make_sequence(SynthOptions(seconds=0.1, **options)).setup
+    assert image_scale(setup.camera, setup.arm.shoulder_world) == scale
+
+
+def test_a_farther_camera_searches_with_blurs_the_arms_size() -> None:
+    # the arm held out from a torso of its own colour, seen from 2 m: in the default camera's
+    # coarse blur (6.7 px) the thinner image of the arm scores below bands inside the torso that
+    # touch its edge; the blur scaled to the arm's image (4.4 px) finds it
+    setup = make_sequence(SynthOptions(seconds=0.1, camera_distance=2.0)).setup
+    cam, shape = setup.camera, setup.arm
+    up = np.array([0.3, -0.95, -0.1])
+    fo = np.array([0.2, -0.1, 1.0])
+    joints = joint_positions(shape, ArmPose(up / np.linalg.norm(up), fo / np.linalg.norm(fo)))
+    torso = np.array([[0.0, 0.02, 0.05], [0.0, 0.38, 0.05], [0.0, 0.38, -0.6], [0.0, 0.02, -0.6]])
+    torso[:, 1] *= -shape.side_sign
+    uv, _ = cam.project(torso + shape.shoulder_world)
+    image = np.zeros((cam.height, cam.width, 3), np.uint8)
+    cv2.fillPoly(image, [np.round(uv).astype(np.int32)], (255, 255, 255))
+    image = painted_arm(cam, shape, joints, image, ((255, 255, 255), (255, 255, 255)))
+    mask = (image[..., 0] > 0).astype(np.uint8)
+
+    def best_elbow_error(options: TrackerOptions) -> float:
+        coarse = blur_level(mask, Tracker(setup, options).pyramid[0])
+        proposals = propose_poses(cam, shape, coarse, coarse, limits=options.body)
+        return float(np.linalg.norm(joint_positions(shape, proposals[0][1]).elbow - joints.elbow))
+
+    # measured 3.2 cm and 56.5 cm
+    assert best_elbow_error(TrackerOptions()) < 0.05
+    assert best_elbow_error(TrackerOptions(scale_to_image=False)) > 0.2
+
+
+def test_fixed_levels_keeps_the_blurs_whatever_the_image() -> None:
+    parser = argparse.ArgumentParser()
+    add_tracker_arguments(parser)
+    assert tracker_options_from_args(parser.parse_args([])).scale_to_image
+    options = tracker_options_from_args(parser.parse_args(["--fixed-levels"]))
+    setup = make_sequence(SynthOptions(seconds=0.1, camera_distance=2.0)).setup
+    assert Tracker(setup, options).pyramid == tuple(PyramidLevel(f) for f in options.levels)
+    assert Tracker(setup, TrackerOptions()).pyramid != Tracker(setup, options).pyramid

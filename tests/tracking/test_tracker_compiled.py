@@ -16,7 +16,7 @@ from armtrack.tracking.tracker import (
     _point_agreement,
     _sample_rows,
 )
-from armtrack.vision.sampling import sample
+from armtrack.vision.sampling import PyramidLevel, sample
 
 
 def _random_measurements(rng: np.random.Generator, n: int = 25, s: int = 4) -> Measurements:
@@ -92,7 +92,7 @@ def test_leave_out_ambiguous_is_the_array_formulation() -> None:
                 m = np.zeros((120, 120), np.uint8)
                 cv2.circle(m, (int(rng.integers(20, 100)), int(rng.integers(20, 100))), 25, 1, -1)
                 masks.append(m if trial % 5 else np.zeros_like(m))
-            body = _BodyLevel(tuple(masks), factor)
+            body = _BodyLevel(tuple(masks), PyramidLevel(factor))
             meas = _random_measurements(rng)
             upper_points = np.arange(25) < 12
             want = _leave_out_reference(meas, body, upper_points)

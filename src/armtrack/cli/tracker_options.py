@@ -65,7 +65,15 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--levels",
         default=",".join(str(f) for f in _DEFAULT.levels),
-        help="blur-pyramid factors, coarse to fine (1 = the paper's single level at sigma 1.66 px)",
+        help="blur-pyramid factors, coarse to fine (1 = the paper's single level at sigma 1.66 px), for an "
+        "arm imaged as by a 640-px camera of 65 degrees 1.3 m from the shoulder; the blurs follow the "
+        "setup's image scale (see --fixed-levels)",
+    )
+    g.add_argument(
+        "--fixed-levels",
+        action="store_true",
+        help="keep the --levels blurs whatever the arm's size in the image (by default they widen for a "
+        "larger image or a nearer camera and narrow, down to 1.66 px, for a farther one)",
     )
     g.add_argument(
         "--points-per-edge", type=int, default=ms.points_per_edge, help="contour points per limb edge"
@@ -148,6 +156,7 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             _DEFAULT.dynamics, accel_density=args.accel_density, velocity_damping=args.velocity_damping
         ),
         levels=levels,
+        scale_to_image=not args.fixed_levels,
         mirror_every=args.mirror_check or None,
         jump_check_m=None if args.no_jump_check else _DEFAULT.jump_check_m,
         shadow_arm_share=AUTO_SHADOW_ARM_SHARE if args.shadows == "auto" else None,

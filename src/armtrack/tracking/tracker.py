@@ -81,9 +81,29 @@ from armtrack.vision.colour import (
     limb_masks,
     skin_colours,
 )
-from armtrack.vision.sampling import BlurLevel, blur_level, effective_sigma, mark_on_level, sample
+from armtrack.vision.sampling import (
+    BlurLevel,
+    PyramidLevel,
+    blur_level,
+    mark_on_level,
+    sample,
+    scaled_pyramid,
+)
 
 FloatArray = NDArray[np.float64]
+
+
+#: Pixels per metre at the shoulder for which the pixel sizes of :class:`TrackerOptions` were
+#: chosen: the default synthetic camera's (640 px across 65 degrees, 1.3 m from the shoulder).
+REFERENCE_PX_PER_M = 386.4
+
+
+def image_scale(camera: Camera, shoulder_world: FloatArray) -> float:
+    """How large the arm images against the default camera's: the camera's pixels per metre at
+    the shoulder's depth over :data:`REFERENCE_PX_PER_M`, to two decimals (1.0 for that camera;
+    0.65 at 2 m from the shoulder, 2.0 for a 1280-px image of the same field of view)."""
+    depth = float(camera.world_to_camera(np.asarray(shoulder_world, float)[None, :])[0, 2])
+    return round(camera.fx / max(depth, 0.1) / REFERENCE_PX_PER_M, 2)
 
 
 @dataclass(frozen=True)
@@ -93,7 +113,9 @@ class TrackerOptions:
     Attributes
     ----------
     levels : tuple of int
-        Blur-pyramid factors, coarse to fine; ``(1,)`` is the paper's single level.
+        Blur-pyramid factors, coarse to fine; ``(1,)`` is the paper's single level. They hold
+        for an arm imaged at :data:`REFERENCE_PX_PER_M`; with ``scale_to_image`` the levels'
+        blurs follow the setup's image scale (:func:`image_scale`).
     robust_scale : float
         Residuals beyond this many ``value_sigma`` are down-weighted (Cauchy weights), so that a
         shadow or the other arm pulls little.
@@ -114,6 +136,13 @@ class TrackerOptions:
     measurement: MeasurementOptions = field(default_factory=MeasurementOptions)
     dynamics: Dynamics = field(default_factory=Dynamics)
     levels: tuple[int, ...] = (4, 2, 1)
+    #: The pyramid's blurs follow the arm's size in the image (the setup's pixels per metre at
+    #: the shoulder against :data:`REFERENCE_PX_PER_M`), so that a camera farther away or a
+    #: larger image sees the arm as the default camera does; none is finer than the paper's
+    #: 1.66 px (False: ``levels`` as given, whatever the image). The other sizes in pixels
+    #: (``body_margin_px``, ``search_sigma_px``, ``converged_px``) stay as given: scaled too, they
+    #: gained at 2 m and lost in 1280x720 images (README, "The arm's size in the image").
+    scale_to_image: bool = True
     robust_scale: float = 2.5
     #: Global search for the arm when there is no start pose, when the track is lost, and while
     #: the outline agrees poorly (``redetect_support``) (None: never, as in the paper).
@@ -265,11 +294,11 @@ class Tracker:
         #: The rest of the body (foreground less the arm) where the arm's pose was last known,
         #: and, per pyramid factor, the part of it each limb's colour model accepts.
         self._body_pixels: NDArray[np.uint8] | None = None
-        self._body: dict[int, _BodyLevel] | None = None
+        self._body: list[_BodyLevel] | None = None
         #: The hand's own colours where the forearm is sleeved (``hand_colours_below``), and,
         #: per pyramid factor, the rest of the body that has them.
         self._hand: LimbColours | None = None
-        self._hand_body: dict[int, _BodyLevel] | None = None
+        self._hand_body: list[_BodyLevel] | None = None
         #: A pose to start from at the next frame (:meth:`start_at`).
         self._pending_start: ArmPose | None = None
         #: The share of the arm the shadow test took for shadow at the first pose tracked from
@@ -280,6 +309,12 @@ class Tracker:
         #: that found the arm); each is also said once, in the next frame's reason.
         self.notes: list[str] = []
         self._notes_said = 0
+        #: The arm's size in the image against the default camera's, and the blur pyramid made
+        #: for it, coarse to fine.
+        self.image_scale = image_scale(self.camera, self.setup.arm.shoulder_world)
+        scale = self.image_scale if self.options.scale_to_image else 1.0
+        self.pyramid = scaled_pyramid(self.options.levels, scale)
+        self._roi_multiple = math.lcm(*(level.factor for level in self.pyramid))
         compile_kernels(self.setup, self.options)
 
     # ------------------------------------------------------------------ background
@@ -433,7 +468,7 @@ class Tracker:
         else:
             masks = [fg.mask, fg.mask]
         found_masks = tuple(masks)
-        levels = _Levels(lambda roi: found_masks, opts.levels, full, full)
+        levels = _Levels(lambda roi: found_masks, self.pyramid, full, full)
         coarse_u, coarse_f = levels.get(0)
         proposals = propose_poses(
             self.camera,
@@ -544,10 +579,10 @@ class Tracker:
             # the body stays where it is (the shoulder is fixed), and so do its colours
             ambiguous = (limb_mask(fg_full.ycc, body, upper), limb_mask(fg_full.ycc, body, fore))
             self._body_pixels = body
-            self._body = {f: _BodyLevel(ambiguous, f) for f in self.options.levels}
+            self._body = [_BodyLevel(ambiguous, level) for level in self.pyramid]
             if self._hand is not None:
                 hand_amb = (limb_mask(fg_full.ycc, body, self._hand),)
-                self._hand_body = {f: _BodyLevel(hand_amb, f) for f in self.options.levels}
+                self._hand_body = [_BodyLevel(hand_amb, level) for level in self.pyramid]
         return upper, fore
 
     def _check_shadow_test(self, frame_bgr: NDArray[np.uint8], limbs: list[NDArray[np.uint8]]) -> None:
@@ -611,11 +646,11 @@ class Tracker:
         )
         t1 = time.perf_counter()
         end_on = _end_on(geom, self.camera, self.setup.arm, opts)
-        wide = _roi(geom, self.camera, max(opts.levels), opts, end_on)
+        wide = _roi(geom, self.camera, self.pyramid[0], self._roi_multiple, opts, end_on)
         if wide is None:
             return self._lose(frame, time_s, track, prior, "the predicted arm left the image", {})
         # the fine level alone needs only a narrow margin; the pyramid, when it is needed, a wide one
-        fine = _roi(geom, self.camera, min(opts.levels), opts, end_on) or wide
+        fine = _roi(geom, self.camera, self.pyramid[-1], self.pyramid[-1].factor, opts, end_on) or wide
         # auto exposure drifts slowly: the gain is re-estimated every few frames
         reuse = self._gain is not None and self._frames_since_gain < opts.gain_every
         gain = self._gain if reuse else None
@@ -629,7 +664,7 @@ class Tracker:
             with_hand = track.colours if self._hand is None else (*track.colours, self._hand)
             return tuple(limb_masks(fg.ycc, fg.mask, with_hand))
 
-        levels = _Levels(make_masks, opts.levels, fine, wide)
+        levels = _Levels(make_masks, self.pyramid, fine, wide)
         t2 = time.perf_counter()
         self._gated_tip = None
         post, meas, geom_last, t_meas = self._iterate(track.chart, prior, geom, levels, end_on)
@@ -854,7 +889,7 @@ class Tracker:
         each level re-linearising at the previous level's estimate, then the fine level again.
         """
         opts = self.options
-        fine = len(opts.levels) - 1
+        fine = len(self.pyramid) - 1
         t_meas = 0.0
         if geom is None:
             geom = contour_geometry(
@@ -924,7 +959,7 @@ class Tracker:
         level_u, level_f = levels.get(level)
         other = None if level_f is level_u else (level_f, ~upper_points)
         meas = measure(geom, level_u, opts.measurement, bias_px=bias, other=other)
-        amb = self._body.get(levels.factor(level)) if self._body is not None else None
+        amb = self._body[level] if self._body is not None else None
         if amb is not None:
             meas = _leave_out_ambiguous(meas, amb, upper_points)
         # the rest of the body where it has the forearm's colours: no tip can be told there
@@ -981,17 +1016,15 @@ class Tracker:
                 full = self.camera.fx * self.setup.arm.hand_length / z_wrist if z_wrist > 0.05 else None
                 level_h = levels.hand(level)
                 if level_h is not None and self._hand_body is not None:
-                    hb = self._hand_body.get(levels.factor(level))
-                    h_body = hb.blurred(0) if hb is not None else None
+                    h_body = self._hand_body[level].blurred(0)
                     found = search_tip(geom, level_h, full_length_px=full, body=h_body)
                 else:
                     found = search_tip(geom, level_f, full_length_px=full, body=body)
+            tip_var = opts.search_sigma_px**2
             if found is not None and np.isfinite(found).all():
                 # gate: a found tip the prediction cannot explain is something else's end
                 j_tip = geom.d_uv_d_angles[-1]
-                s_cov = (
-                    j_tip @ prior.cov[:N_ANGLES, :N_ANGLES] @ j_tip.T + np.eye(2) * opts.search_sigma_px**2
-                )
+                s_cov = j_tip @ prior.cov[:N_ANGLES, :N_ANGLES] @ j_tip.T + np.eye(2) * tip_var
                 innov = found - geom.uv_px[-1]
                 if float(innov @ np.linalg.solve(s_cov, innov)) > opts.tip_gate:
                     self._gated_tip = found
@@ -1012,13 +1045,13 @@ class Tracker:
                     h_b[0, :N_ANGLES] = geom.normal_px[-1] @ geom.d_uv_d_angles[-1]
                     h = np.vstack([h, h_b])
                     residual = np.concatenate([residual, [beyond]])
-                    weights = np.concatenate([weights, [1.0 / opts.search_sigma_px**2]])
+                    weights = np.concatenate([weights, [1.0 / tip_var]])
             if found is not None:
                 h_s = np.zeros((2, N_STATE))
                 h_s[:, :N_ANGLES] = geom.d_uv_d_angles[-1]
                 h = np.vstack([h, h_s])
                 residual = np.concatenate([residual, found - geom.uv_px[-1]])
-                weights = np.concatenate([weights, np.full(2, 1.0 / opts.search_sigma_px**2)])
+                weights = np.concatenate([weights, np.full(2, 1.0 / tip_var)])
         if opts.body is not None:
             c_res, c_jac, c_sigma = constraint_rows(self.setup.arm, chart, x_i[:N_ANGLES], opts.body)
             if len(c_res):
@@ -1136,7 +1169,7 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     joints, d_joints = joint_positions_with_jacobian(shape, chart, np.full(N_ANGLES, 0.01))
     for doubt in ((0.0, 0.0), (0.5, 0.5)):
         report(setup.camera, shape, joints, d_joints, np.eye(N_ANGLES), doubt, options.uncertainty)
-    _leave_out_ambiguous(meas, _BodyLevel((np.ones((4, 4), np.uint8),) * 2, 1), upper_points)
+    _leave_out_ambiguous(meas, _BodyLevel((np.ones((4, 4), np.uint8),) * 2, PyramidLevel(1)), upper_points)
     # the hand tip's rays, with and without the rest of the body to keep clear of
     blob = blur_level(np.ones((8, 8), np.uint8))
     for body in (None, blob):
@@ -1231,12 +1264,12 @@ class _Levels:
     def __init__(
         self,
         make_masks: Callable[[tuple[int, int, int, int]], tuple[NDArray[np.uint8], ...]],
-        factors: tuple[int, ...],
+        pyramid: tuple[PyramidLevel, ...],
         fine_roi: tuple[int, int, int, int],
         wide_roi: tuple[int, int, int, int],
     ):
         self._make = make_masks
-        self._factors = factors
+        self._pyramid = pyramid
         self._rois = (fine_roi, wide_roi)
         self._wide = fine_roi == wide_roi
         self._masks: dict[bool, tuple[NDArray[np.uint8], ...]] = {}
@@ -1250,8 +1283,8 @@ class _Levels:
         self._wide = True
 
     def get(self, level: int) -> tuple[BlurLevel, BlurLevel]:
-        f = self._factors[level]
-        if f > 1:
+        spec = self._pyramid[level]
+        if level < len(self._pyramid) - 1:
             self._wide = True
         wide = self._wide
         key = (wide, level)
@@ -1262,8 +1295,8 @@ class _Levels:
                 self._masks[wide] = self._make(roi)
             upper, fore = self._masks[wide][:2]
             origin = (roi[0], roi[1])
-            up = blur_level(upper, factor=f, origin_px=origin)
-            fo = up if fore is upper else blur_level(fore, factor=f, origin_px=origin)
+            up = blur_level(upper, spec, origin_px=origin)
+            fo = up if fore is upper else blur_level(fore, spec, origin_px=origin)
             self._made[key] = (up, fo)
             self.elapsed_s += time.perf_counter() - t0
         return self._made[key]
@@ -1281,30 +1314,25 @@ class _Levels:
             else:
                 t0 = time.perf_counter()
                 roi = self._rois[1] if wide else self._rois[0]
-                self._made_hand[key] = blur_level(
-                    masks[2], factor=self._factors[level], origin_px=(roi[0], roi[1])
-                )
+                self._made_hand[key] = blur_level(masks[2], self._pyramid[level], origin_px=(roi[0], roi[1]))
                 self.elapsed_s += time.perf_counter() - t0
         return self._made_hand[key]
-
-    def factor(self, level: int) -> int:
-        return self._factors[level]
 
 
 class _BodyLevel:
     """Per limb, the pixels of the rest of the body that its colour model accepts, blurred at
-    one pyramid factor over the whole frame, with their bounding box (None: there are none)."""
+    one pyramid level over the whole frame, with their bounding box (None: there are none)."""
 
-    def __init__(self, masks: tuple[NDArray[np.uint8], ...], factor: int):
+    def __init__(self, masks: tuple[NDArray[np.uint8], ...], level: PyramidLevel):
         self.limbs: list[tuple[BlurLevel, tuple[float, float, float, float]] | None] = []
-        margin = 3.0 * effective_sigma(factor) + factor
+        margin = 3.0 * level.effective_sigma_px + level.factor
         for m in masks:
             if not m.any():
                 self.limbs.append(None)
                 continue
             x, y, w, h = cv2.boundingRect(m)
             box = (x - margin, y - margin, x + w + margin, y + h + margin)
-            self.limbs.append((blur_level(m, factor=factor), box))
+            self.limbs.append((blur_level(m, level), box))
 
     def blurred(self, limb: int) -> BlurLevel | None:
         """The blurred body pixels that the ``limb``-th colour model accepts (0 and 1: upper arm
@@ -1404,13 +1432,14 @@ def _end_on(geom: ContourGeometry, camera: Camera, shape: ArmShape, opts: Tracke
 def _roi(
     geom: ContourGeometry,
     camera: Camera,
-    coarsest: int,
+    coarsest: PyramidLevel,
+    multiple: int,
     opts: TrackerOptions,
     end_on: _EndOn | None = None,
 ) -> tuple[int, int, int, int] | None:
-    """Pixel rectangle (x0, y0, x1, y1) holding every sample of every level (and the reach of
-    the search around the elbow, ``end_on``), sides multiples of the coarsest factor; None when
-    the predicted arm is not in the image."""
+    """Pixel rectangle (x0, y0, x1, y1) holding every sample of the levels up to ``coarsest``
+    (and the reach of the search around the elbow, ``end_on``), sides multiples of ``multiple``
+    (of every such level's factor); None when the predicted arm is not in the image."""
 
     if not geom.valid.any():
         return None
@@ -1423,16 +1452,16 @@ def _roi(
         if np.isfinite(reach).all():
             extra.append(reach)
     lo_x, lo_y, hi_x, hi_y = _bounds(geom.uv_px, geom.valid, np.array(extra, dtype=float).reshape(-1, 2))
-    sigma = effective_sigma(coarsest)
+    sigma = coarsest.effective_sigma_px
     margin = max(abs(o) for o in opts.measurement.offsets) * sigma + 3.0 * sigma + 4.0
     x0 = int(max(0, math.floor(lo_x - margin)))
     y0 = int(max(0, math.floor(lo_y - margin)))
     x1 = int(min(camera.width, math.ceil(hi_x + margin)))
     y1 = int(min(camera.height, math.ceil(hi_y + margin)))
-    if x1 - x0 < 2 * coarsest or y1 - y0 < 2 * coarsest:
+    if x1 - x0 < 2 * multiple or y1 - y0 < 2 * multiple:
         return None
-    x1 = x0 + (x1 - x0) // coarsest * coarsest
-    y1 = y0 + (y1 - y0) // coarsest * coarsest
+    x1 = x0 + (x1 - x0) // multiple * multiple
+    y1 = y0 + (y1 - y0) // multiple * multiple
     return x0, y0, x1, y1
 
 

@@ -61,14 +61,52 @@ def effective_sigma(factor: int, sigma_px: float = PAPER_SIGMA_PX) -> float:
     return math.sqrt((sigma_px * factor) ** 2 + (factor * factor - 1) / 12.0)
 
 
+@dataclass(frozen=True)
+class PyramidLevel:
+    """How one level of the blur pyramid is made: the mask area-averaged by ``factor``, then
+    blurred with a Gaussian of ``sigma_px`` of the level's own pixels."""
+
+    factor: int
+    sigma_px: float = PAPER_SIGMA_PX
+
+    @property
+    def effective_sigma_px(self) -> float:
+        """The level's blur in full-resolution pixels."""
+        return effective_sigma(self.factor, self.sigma_px)
+
+
+def scaled_pyramid(factors: tuple[int, ...], scale: float) -> tuple[PyramidLevel, ...]:
+    """The pyramid of ``factors`` (coarse to fine) for an image ``scale`` times as large as the
+    one they were chosen for: every level's blur is ``scale`` times as wide, so that it keeps its
+    size against the limbs' images, but none is finer than the paper's 1.66 px, and a level no
+    more than 10 % wider than the next finer one is left out. At scale 1 the levels are the
+    factors' with the paper's blur."""
+    if scale == 1.0:
+        return tuple(PyramidLevel(f) for f in factors)
+    out: list[PyramidLevel] = []
+    for f in sorted(factors):  # fine to coarse
+        target = max(effective_sigma(f) * scale, PAPER_SIGMA_PX)
+        if out and target <= 1.1 * out[-1].effective_sigma_px:
+            continue
+        # the largest area average whose own blur stays at least the paper's
+        n = max(1, int(math.floor(target / PAPER_SIGMA_PX)))
+        sigma = math.sqrt(max(target**2 - (n * n - 1) / 12.0, 0.0)) / n
+        out.append(PyramidLevel(n, sigma))
+    return tuple(reversed(out))
+
+
 def blur_level(
     mask: NDArray[np.uint8],
+    level: PyramidLevel | None = None,
     *,
     factor: int = 1,
     sigma_px: float = PAPER_SIGMA_PX,
     origin_px: tuple[int, int] = (0, 0),
 ) -> BlurLevel:
-    """Blur a 0/1 mask (a rectangle of the frame starting at ``origin_px``) at one level."""
+    """Blur a 0/1 mask (a rectangle of the frame starting at ``origin_px``) at one level: the
+    ``level`` of a pyramid, else ``factor`` and ``sigma_px``."""
+    if level is not None:
+        factor, sigma_px = level.factor, level.sigma_px
     img = mask.astype(np.float32)
     if factor > 1:
         h, w = img.shape
