@@ -55,6 +55,7 @@ CONDITIONS: list[tuple[str, dict[str, object], dict[str, object]]] = [
     ("setup: shoulder placed 3 cm low", {}, {"shoulder_m": (0.0, 0.0, -0.03)}),
     ("setup: focal length 3 % long", {}, {"focal_scale": 1.03}),
     ("setup: camera turned 1 degree", {}, {"yaw_deg": 1.0}),
+    ("image 1280x720, the same field of view (twenty-third session)", {"width": 1280, "height": 720}, {}),
 ]
 
 

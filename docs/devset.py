@@ -10,7 +10,8 @@ that takes the mirrored branch once stays wrong for seconds), so compare means o
 ``--option name=value`` sets a ``TrackerOptions`` field (``sub.name=value`` a field of one of
 its parts, e.g. ``dynamics.accel_density=100``); the value is a Python literal.
 ``--synth name=value`` sets a ``SynthOptions`` field of every sequence, e.g. ``other_arm=moving``
-(a value that is no Python literal is taken as a string).
+(a value that is no Python literal is taken as a string). ``--every 2`` takes every other sequence
+(for slow variants such as ``--synth width=1280 --synth height=720``, about 15 minutes).
 """
 
 from __future__ import annotations
@@ -83,10 +84,11 @@ def main() -> None:
     ap.add_argument("--speed", type=float, default=1 / 3, help="motion speed factor (1 = natural)")
     ap.add_argument("--option", action="append", default=[], help="a TrackerOptions field, name=value")
     ap.add_argument("--synth", action="append", default=[], help="a SynthOptions field, name=value")
+    ap.add_argument("--every", type=int, default=1, help="every n-th sequence only (2: 20 of them)")
     args = ap.parse_args()
     tracker_options(args.option)  # a bad option fails here, not in every worker
     extra = synth_fields(args.synth)
-    jobs = [(n, {**k, **extra}, args.speed, args.option) for n, k in sequences()]
+    jobs = [(n, {**k, **extra}, args.speed, args.option) for n, k in sequences()[:: max(args.every, 1)]]
     with mp.Pool(2, initializer=limit_threads) as pool:
         results = pool.map(run, jobs)
     for name, d in results:
