@@ -292,11 +292,11 @@ class Tracker:
         #: The hand tip last found in the image but gated out as too far from the prediction.
         self._gated_tip: FloatArray | None = None
         #: The rest of the body (foreground less the arm) where the arm's pose was last known,
-        #: and, per pyramid factor, the part of it each limb's colour model accepts.
+        #: and, per pyramid level, the part of it each limb's colour model accepts.
         self._body_pixels: NDArray[np.uint8] | None = None
         self._body: list[_BodyLevel] | None = None
         #: The hand's own colours where the forearm is sleeved (``hand_colours_below``), and,
-        #: per pyramid factor, the rest of the body that has them.
+        #: per pyramid level, the rest of the body that has them.
         self._hand: LimbColours | None = None
         self._hand_body: list[_BodyLevel] | None = None
         #: A pose to start from at the next frame (:meth:`start_at`).
