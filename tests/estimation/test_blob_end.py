@@ -8,7 +8,7 @@ import pytest
 from numpy.typing import NDArray
 
 from armtrack.estimation.measurements import blob_end
-from armtrack.vision.sampling import BlurLevel, blur_level, sample
+from armtrack.vision.sampling import BlurLevel, PyramidLevel, blur_level, sample
 
 
 def _reference(
@@ -81,8 +81,9 @@ def test_compiled_blob_end_is_the_array_formulation_to_the_bit(factor: int) -> N
         h, w = int(rng.integers(40, 90)), int(rng.integers(40, 90))
         origin = (int(rng.integers(-20, 20)), int(rng.integers(-20, 20)))
         mask = _blobs(rng, h, w)
-        level = blur_level(mask, factor=factor, origin_px=origin)
-        body = blur_level(_blobs(rng, h, w), factor=factor, origin_px=origin) if trial % 2 == 0 else None
+        spec = PyramidLevel(factor)
+        level = blur_level(mask, spec, origin_px=origin)
+        body = blur_level(_blobs(rng, h, w), spec, origin_px=origin) if trial % 2 == 0 else None
         # most rays leave from inside a blob, as the tracker's do
         rows, cols = np.nonzero(mask if trial % 4 and mask.any() else np.ones_like(mask))
         pick = int(rng.integers(0, len(rows)))

@@ -17,7 +17,7 @@ from armtrack.estimation.measurements import (
 from armtrack.geometry.arm import ArmChart, pose_from_positions
 from armtrack.synth.sequence import SynthOptions, make_sequence
 from armtrack.vision.background import BackgroundLearner, foreground_mask
-from armtrack.vision.sampling import BlurLevel, blur_level, sample
+from armtrack.vision.sampling import BlurLevel, PyramidLevel, blur_level, sample
 
 
 def _reference(
@@ -82,11 +82,11 @@ def test_compiled_measure_is_the_array_formulation_to_the_bit(frame_mask: tuple,
     chart = ArmChart.at(pose)
     opts = MeasurementOptions()
     rng = np.random.default_rng(factor)
-    level = blur_level(mask, factor=factor)
+    level = blur_level(mask, PyramidLevel(factor))
     # another limb's level: the mask with its upper rows cleared, over a shifted rectangle
     part = mask[10:, 6:].copy()
     part[: part.shape[0] // 3] = 0
-    level_b = blur_level(part, factor=factor, origin_px=(6, 10))
+    level_b = blur_level(part, PyramidLevel(factor), origin_px=(6, 10))
     informative = 0
     for trial in range(40):
         angles = rng.normal(0.0, 0.08, 4)

@@ -11,7 +11,7 @@ from armtrack.synth.sequence import SynthOptions, make_sequence
 from armtrack.tracking.tracker import Tracker, TrackerOptions
 from armtrack.vision.background import classify
 from armtrack.vision.colour import limb_mask
-from armtrack.vision.sampling import blur_level
+from armtrack.vision.sampling import PyramidLevel, blur_level
 
 #: A reach whose hand comes to rest in front of the torso (x 0.29 m, y 0.01 m at frame 130).
 REACH = dict(motion="reach", seed=3, seconds=4.0, speed=1 / 3, width=320, height=240)
@@ -39,8 +39,8 @@ def test_a_bare_hand_before_a_shirt_of_the_sleeves_colour_has_its_tip_found() ->
     i = 130
     cam, arm, truth = seq.setup.camera, seq.setup.arm, seq.truth  # type: ignore[attr-defined]
     fg = classify(tracker.background, seq.render(i))  # type: ignore[arg-type, attr-defined]
-    fore = blur_level(limb_mask(fg.ycc, fg.mask, tracker._track.colours[1]), factor=1)
-    hand = blur_level(limb_mask(fg.ycc, fg.mask, tracker._hand), factor=1)
+    fore = blur_level(limb_mask(fg.ycc, fg.mask, tracker._track.colours[1]), PyramidLevel(1))
+    hand = blur_level(limb_mask(fg.ycc, fg.mask, tracker._hand), PyramidLevel(1))
     geom = contour_geometry(
         cam,
         arm,

@@ -22,7 +22,7 @@ from armtrack.geometry.outline import cone_silhouette, silhouette_jacobian
 from armtrack.io.setup import paper_camera
 from armtrack.synth.sequence import Sequence, SynthOptions, make_sequence
 from armtrack.vision.background import BackgroundLearner, foreground_mask
-from armtrack.vision.sampling import BlurLevel, blur_level
+from armtrack.vision.sampling import BlurLevel, PyramidLevel, blur_level
 
 #: Chart angles of the linearisation point (rad): near, not at, the truth pose.
 ANGLES = np.array([0.01, -0.01, 0.01, 0.01])
@@ -69,7 +69,7 @@ def test_measurement_jacobian_matches_finite_differences(
     seq, mask, frame = scene
     pose = pose_from_positions(seq.setup.arm, seq.truth.elbow[frame], seq.truth.hand[frame])
     chart = ArmChart.at(pose)
-    level = blur_level(mask, factor=factor)
+    level = blur_level(mask, PyramidLevel(factor))
     opts = MeasurementOptions()
     base, fd = _finite_differences(seq, chart, level, opts)
     inf = base.informative
@@ -88,7 +88,7 @@ def test_measurement_jacobian_is_exact_on_the_contour(scene: tuple[Sequence, np.
     pose = pose_from_positions(seq.setup.arm, seq.truth.elbow[frame], seq.truth.hand[frame])
     chart = ArmChart.at(pose)
     opts = MeasurementOptions(offsets=(0.0,))
-    level = blur_level(mask, factor=1)
+    level = blur_level(mask, PyramidLevel(1))
     base, fd = _finite_differences(seq, chart, level, opts)
     inf = base.informative
     assert inf.sum() >= 12

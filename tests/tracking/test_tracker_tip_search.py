@@ -7,7 +7,7 @@ import numpy as np
 
 from armtrack.estimation.measurements import ContourGeometry, search_tip, tip_beyond_view
 from armtrack.geometry.arm import JointPositions
-from armtrack.vision.sampling import blur_level
+from armtrack.vision.sampling import PyramidLevel, blur_level
 
 H, W = 200, 160
 WRIST = np.array([80.0, 100.0])
@@ -98,7 +98,7 @@ def test_a_tip_too_short_for_a_coarse_level_finds_none() -> None:
     # a hand seen nearly end-on (5 px from wrist to tip) at factor 8 (sigma 13 px): the
     # search's step is longer than its whole range, so there is no profile and no tip (this
     # raised on an empty argmax once)
-    level = blur_level(_mask(160, thumb=False), factor=8)
+    level = blur_level(_mask(160, thumb=False), PyramidLevel(8))
     assert search_tip(_geometry(WRIST + np.array([0.0, 5.0])), level) is None
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from armtrack.vision.background import BackgroundLearner, BackgroundOptions, foreground_mask
-from armtrack.vision.sampling import blur_level, effective_sigma, sample
+from armtrack.vision.sampling import PyramidLevel, blur_level, effective_sigma, sample
 
 
 def _frames(rng, n=40, shape=(60, 80), level=120, noise=3.0):
@@ -103,7 +103,7 @@ def test_blurred_edge_profile_and_gradient():
     mask = np.zeros((40, 80), np.uint8)
     mask[:, 40:] = 1  # edge between pixel centres 39 and 40, at x = 39.5
     for factor in (1, 2):
-        level = blur_level(mask, factor=factor)
+        level = blur_level(mask, PyramidLevel(factor))
         uv = np.array([[39.5, 20.0], [39.5 + 3 * level.sigma_px, 20.0]])
         value, grad, inside = sample(level, uv)
         assert inside.all()

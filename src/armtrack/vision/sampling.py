@@ -97,16 +97,13 @@ def scaled_pyramid(factors: tuple[int, ...], scale: float) -> tuple[PyramidLevel
 
 def blur_level(
     mask: NDArray[np.uint8],
-    level: PyramidLevel | None = None,
+    level: PyramidLevel = PyramidLevel(1),
     *,
-    factor: int = 1,
-    sigma_px: float = PAPER_SIGMA_PX,
     origin_px: tuple[int, int] = (0, 0),
 ) -> BlurLevel:
-    """Blur a 0/1 mask (a rectangle of the frame starting at ``origin_px``) at one level: the
-    ``level`` of a pyramid, else ``factor`` and ``sigma_px``."""
-    if level is not None:
-        factor, sigma_px = level.factor, level.sigma_px
+    """Blur a 0/1 mask (a rectangle of the frame starting at ``origin_px``) at one ``level`` of
+    the pyramid (default: the paper's, full resolution and 1.66 px)."""
+    factor, sigma_px = level.factor, level.sigma_px
     img = mask.astype(np.float32)
     if factor > 1:
         h, w = img.shape
