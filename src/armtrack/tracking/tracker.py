@@ -314,7 +314,6 @@ class Tracker:
         self.image_scale = image_scale(self.camera, self.setup.arm.shoulder_world)
         scale = self.image_scale if self.options.scale_to_image else 1.0
         self.pyramid = scaled_pyramid(self.options.levels, scale)
-        self._roi_multiple = math.lcm(*(level.factor for level in self.pyramid))
         compile_kernels(self.setup, self.options)
 
     # ------------------------------------------------------------------ background
@@ -646,11 +645,11 @@ class Tracker:
         )
         t1 = time.perf_counter()
         end_on = _end_on(geom, self.camera, self.setup.arm, opts)
-        wide = _roi(geom, self.camera, self.pyramid[0], self._roi_multiple, opts, end_on)
+        wide = _roi(geom, self.camera, self.pyramid, opts, end_on)
         if wide is None:
             return self._lose(frame, time_s, track, prior, "the predicted arm left the image", {})
         # the fine level alone needs only a narrow margin; the pyramid, when it is needed, a wide one
-        fine = _roi(geom, self.camera, self.pyramid[-1], self.pyramid[-1].factor, opts, end_on) or wide
+        fine = _roi(geom, self.camera, self.pyramid[-1:], opts, end_on) or wide
         # auto exposure drifts slowly: the gain is re-estimated every few frames
         reuse = self._gain is not None and self._frames_since_gain < opts.gain_every
         gain = self._gain if reuse else None
@@ -1432,14 +1431,13 @@ def _end_on(geom: ContourGeometry, camera: Camera, shape: ArmShape, opts: Tracke
 def _roi(
     geom: ContourGeometry,
     camera: Camera,
-    coarsest: PyramidLevel,
-    multiple: int,
+    levels: tuple[PyramidLevel, ...],
     opts: TrackerOptions,
     end_on: _EndOn | None = None,
 ) -> tuple[int, int, int, int] | None:
-    """Pixel rectangle (x0, y0, x1, y1) holding every sample of the levels up to ``coarsest``
-    (and the reach of the search around the elbow, ``end_on``), sides multiples of ``multiple``
-    (of every such level's factor); None when the predicted arm is not in the image."""
+    """Pixel rectangle (x0, y0, x1, y1) holding every sample of ``levels`` (coarse to fine) and
+    the reach of the search around the elbow (``end_on``), sides multiples of every level's
+    factor; None when the predicted arm is not in the image."""
 
     if not geom.valid.any():
         return None
@@ -1452,7 +1450,8 @@ def _roi(
         if np.isfinite(reach).all():
             extra.append(reach)
     lo_x, lo_y, hi_x, hi_y = _bounds(geom.uv_px, geom.valid, np.array(extra, dtype=float).reshape(-1, 2))
-    sigma = coarsest.effective_sigma_px
+    sigma = levels[0].effective_sigma_px
+    multiple = math.lcm(*(level.factor for level in levels))
     margin = max(abs(o) for o in opts.measurement.offsets) * sigma + 3.0 * sigma + 4.0
     x0 = int(max(0, math.floor(lo_x - margin)))
     y0 = int(max(0, math.floor(lo_y - margin)))
