@@ -121,7 +121,7 @@ def test_sample_rows_are_the_array_formulation() -> None:
         scaled = meas.residual / (rs * sv)
         weights = np.where(meas.informative, 1.0 / (sv**2 * (1.0 + scaled * scaled)), 0.0)
         weights = weights * point_weight[meas.contour_index]
-        got_h, got_w = _sample_rows(
+        got_h, got_w, got_r = _sample_rows(
             meas.jacobian,
             meas.d_expected_d_bias,
             meas.residual,
@@ -132,12 +132,53 @@ def test_sample_rows_are_the_array_formulation() -> None:
             htw,
             rs * sv,
             sv**2,
+            0.0,
+            6,
             N_STATE,
             BIAS_UPPER,
             BIAS_FORE,
         )
         assert got_h.tobytes() == h.tobytes() and got_w.tobytes() == weights.tobytes()
         assert (weights > 0).any() and (weights == 0).any()
+        assert got_r.tobytes() == meas.residual.tobytes()
+
+
+def test_sample_rows_marginalise_each_stations_widening_exactly() -> None:
+    # the rows with each station's widening eliminated give the posterior of the joint problem
+    # with one more state per station (the widening, prior variance width_var, entering each
+    # sample of the station's two facing points as the limb bias does)
+    rng = np.random.default_rng(15)
+    k = 6
+    n_points = 4 * k + 1
+    index = np.repeat(np.arange(n_points), 4)
+    m = len(index)
+    jac, d_bias = rng.normal(size=(m, N_ANGLES)), rng.uniform(0.05, 1.0, m)
+    residual, informative = rng.normal(0.0, 0.1, m), rng.random(m) > 0.2
+    upper_points = np.arange(n_points) < 2 * k
+    width_var = 1.7
+    args = (jac, d_bias, residual, informative, index, upper_points, 0.5, 0.3, 0.4, 0.02)
+    h0, w0, r0 = _sample_rows(*args, 0.0, k, N_STATE, BIAS_UPPER, BIAS_FORE)
+    h1, w1, r1 = _sample_rows(*args, width_var, k, N_STATE, BIAS_UPPER, BIAS_FORE)
+    station = np.where(index < 4 * k, (index // (2 * k)) * k + index % k, -1)
+    h_joint = np.hstack([h0, np.zeros((m, 2 * k))])
+    edge = station >= 0
+    h_joint[np.nonzero(edge)[0], N_STATE + station[edge]] = d_bias[edge]
+    prior = np.diag(rng.uniform(0.5, 2.0, N_STATE))
+    prior_joint = np.zeros((N_STATE + 2 * k,) * 2)
+    prior_joint[:N_STATE, :N_STATE] = prior
+    prior_joint[N_STATE:, N_STATE:] = np.eye(2 * k) * width_var
+    info_joint = np.linalg.inv(prior_joint) + h_joint.T @ (w0[:, None] * h_joint)
+    info = np.linalg.inv(prior) + h1.T @ (w1[:, None] * h1)
+    np.testing.assert_allclose(np.linalg.inv(info), np.linalg.inv(info_joint)[:N_STATE, :N_STATE], atol=1e-12)
+    np.testing.assert_allclose(
+        np.linalg.solve(info, h1.T @ (w1 * r1)),
+        np.linalg.solve(info_joint, h_joint.T @ (w0 * r0))[:N_STATE],
+        atol=1e-12,
+    )
+    # the hand tip stands alone, and the update moves otherwise than without the widening
+    tip = index == n_points - 1
+    assert np.array_equal(h1[tip], h0[tip]) and np.array_equal(r1[tip], r0[tip])
+    assert np.abs(h1 - h0).max() > 0.01
 
 
 def test_bounds_are_numpys_min_and_max() -> None:

@@ -35,7 +35,10 @@ def _track_from_mirror(options: TrackerOptions) -> list[tuple[FrameResult, float
     Until the nineteenth session this was frame 85, where the true pose explained 7 more contour
     points than the mirror image; with the shadow test that keeps more of the arm, the check does
     not find the truth clearly better there and leaves the track, and at frame 115 the truth
-    explains 5 more."""
+    explains 5 more. The checks below run with exact cones (``station_width_std_px=None``): with
+    the limbs' profiles marginalised (the default since the twenty-fourth session) the track on
+    the mirror image fits it better (20 contour points agree rather than 17) and the truth, refined,
+    explains 21, not clearly more, so the check keeps the mirror image here."""
     seq = make_sequence(SynthOptions(motion="reach", seconds=3.0, speed=1.0 / 3.0, seed=1))
     tracker = Tracker(seq.setup, options)
     start = 115
@@ -68,7 +71,7 @@ def _tracked(
 
 
 def test_a_track_on_the_mirror_image_is_taken_back_at_the_first_check() -> None:
-    results = _track_from_mirror(TrackerOptions(mirror_every=8))
+    results = _track_from_mirror(TrackerOptions(mirror_every=8, station_width_std_px=None))
     # seven frames on the mirror image, tracked as if nothing were wrong (measured 0.32-0.33 m off)
     assert all(e > 0.3 and r.reason == "" for r, e in results[:7])
     # the first check, on the eighth frame, takes the true pose (measured 1-2 cm off from then on)
@@ -87,7 +90,9 @@ def test_without_the_check_the_mirror_image_stays_longer() -> None:
 def test_a_switch_on_a_frame_that_agrees_poorly_reports_both() -> None:
     # every frame counts as agreeing poorly (lose_support above 1; lose_frames keeps the status):
     # the reason gives the poor agreement first, then the switch, which it used to drop
-    results = _track_from_mirror(TrackerOptions(mirror_every=8, lose_support=1.01, lose_frames=100))
+    results = _track_from_mirror(
+        TrackerOptions(mirror_every=8, lose_support=1.01, lose_frames=100, station_width_std_px=None)
+    )
     assert all(r.status == "tracking" and r.reason.startswith("only ") for r, _ in results)
     problem, _, switch = results[7][0].reason.partition("; ")
     assert problem.endswith("agrees with the image") and switch.startswith("took the mirror image")

@@ -85,6 +85,15 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         help="samples across the contour at each point (the paper's 4), spaced one blur sigma",
     )
     g.add_argument(
+        "--limb-profile",
+        type=float,
+        default=_DEFAULT.station_width_std_px,
+        metavar="PX",
+        help="how far a limb's width at each place along it may depart from its cone's, pixels (standard "
+        "deviation, for the default camera's image scale; 0 = exact cones, as in the paper, whose edges "
+        "then also tell depth by the limb's width)",
+    )
+    g.add_argument(
         "--accel-density",
         type=float,
         default=_DEFAULT.dynamics.accel_density,
@@ -127,6 +136,8 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
         if not 0 < getattr(args, name) < math.inf:
             flag = "--" + name.replace("_", "-")
             raise UserError(f"{flag} must be positive and finite, got {getattr(args, name)}")
+    if not 0 <= args.limb_profile < math.inf:
+        raise UserError(f"--limb-profile must be zero or a number of pixels, got {args.limb_profile}")
     if not 0 <= args.velocity_damping < math.inf:
         raise UserError(f"--velocity-damping must be zero or positive, got {args.velocity_damping}")
     if args.mirror_check < 0:
@@ -157,6 +168,7 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
         ),
         levels=levels,
         scale_to_image=not args.fixed_levels,
+        station_width_std_px=args.limb_profile or None,
         mirror_every=args.mirror_check or None,
         jump_check_m=None if args.no_jump_check else _DEFAULT.jump_check_m,
         shadow_arm_share=AUTO_SHADOW_ARM_SHARE if args.shadows == "auto" else None,

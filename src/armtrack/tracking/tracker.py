@@ -172,6 +172,12 @@ class TrackerOptions:
     lose_frames: int = 6
     max_elbow_flexion: float = math.radians(160.0)
     initial_bias_std_px: float = 1.0
+    #: How far (standard deviation, pixels at the default camera's image scale, scaled with
+    #: ``scale_to_image`` as the blurs are) a limb's width at each place along it departs from
+    #: its cone's, independently between places: muscles, clothes, the hand. The departure is
+    #: marginalised out of the edges' samples, so that a real limb's profile is not read as depth
+    #: (a limb nearer the camera images wider). None: exact cones, as in the paper.
+    station_width_std_px: float | None = 1.0
     #: How many independent measurements the samples across one contour point are worth.
     correlation_factor: float = 2.0
     #: Relative weight of the hand-tip samples (the model has no hand shape).
@@ -314,6 +320,8 @@ class Tracker:
         self.image_scale = image_scale(self.camera, self.setup.arm.shoulder_world)
         scale = self.image_scale if self.options.scale_to_image else 1.0
         self.pyramid = scaled_pyramid(self.options.levels, scale)
+        width_std = self.options.station_width_std_px
+        self._width_var = 0.0 if width_std is None else (width_std * scale) ** 2
         compile_kernels(self.setup, self.options)
 
     # ------------------------------------------------------------------ background
@@ -967,8 +975,10 @@ class Tracker:
         sigma_v = opts.measurement.value_sigma
         # the samples across one contour point share its errors (the blur correlates them, and
         # the limb's true shape departs from a cone along whole stretches): each point counts as
-        # about one measurement, the hand tip (whose shape the model ignores) as less
-        h, weights = _sample_rows(
+        # about one measurement, the hand tip (whose shape the model ignores) as less; and a limb
+        # is no exact cone: the two facing edge points at each place along it share an unknown
+        # widening (``station_width_std_px``), marginalised out
+        h, weights, residual = _sample_rows(
             meas.jacobian,
             meas.d_expected_d_bias,
             meas.residual,
@@ -979,11 +989,12 @@ class Tracker:
             opts.hand_tip_weight,
             opts.robust_scale * sigma_v,
             sigma_v**2,
+            self._width_var,
+            opts.measurement.points_per_edge,
             N_STATE,
             BIAS_UPPER,
             BIAS_FORE,
         )
-        residual = meas.residual
         if search and opts.tip_search:
             # where the forearm is predicted end-on, around the elbow; otherwise along the
             # predicted forearm, the rays running as far as the hand can reach in the image, not
@@ -1162,7 +1173,8 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     _bounds(geom.uv_px, geom.valid, np.zeros((0, 2)))
     upper_points = np.zeros(len(geom.uv_px), dtype=bool)
     rows = (meas.jacobian, meas.d_expected_d_bias, meas.residual, meas.informative, meas.contour_index)
-    _sample_rows(*rows, upper_points, 1.0, 1.0, 1.0, 1.0, N_STATE, BIAS_UPPER, BIAS_FORE)
+    for width_var in (0.0, 1.0):
+        _sample_rows(*rows, upper_points, 1.0, 1.0, 1.0, 1.0, width_var, 1, N_STATE, BIAS_UPPER, BIAS_FORE)
     # the exponential map and the joints away from a chart's centre, and the report of the hand
     # tip's uncertainty with and without doubt
     joints, d_joints = joint_positions_with_jacobian(shape, chart, np.full(N_ANGLES, 0.01))
@@ -1476,16 +1488,29 @@ def _sample_rows(
     hand_tip_weight: float,
     robust_sigma: float,
     value_var: float,
+    width_var: float,
+    points_per_edge: int,
     n_state: int,
     bias_upper: int,
     bias_fore: int,
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The samples' rows of the measurement Jacobian over the whole state (the angles', and the
-    edge bias of the sample's limb) and their weights: Cauchy-robust inverse variances where
-    informative, scaled per contour point by ``point_weight`` (the last point, the hand tip, by
-    ``hand_tip_weight`` more); the array formulation's arithmetic, compiled. The state's layout
-    comes in as arguments, not as globals: numba freezes a global into the cached kernel, and
-    a change to ``estimation/dynamics.py`` would not invalidate the cache of this file."""
+    edge bias of the sample's limb), their weights and residuals: Cauchy-robust inverse variances
+    where informative, scaled per contour point by ``point_weight`` (the last point, the hand tip,
+    by ``hand_tip_weight`` more); the array formulation's arithmetic, compiled. The state's
+    layout comes in as arguments, not as globals: numba freezes a global into the cached kernel,
+    and a change to ``estimation/dynamics.py`` would not invalidate the cache of this file.
+
+    With ``width_var`` > 0 (px^2), the two facing points at each place along a limb (a station)
+    share an unknown widening of that variance, independent between stations: a limb's true
+    profile departs from the cone's by muscles, clothes and the hand, and a limb nearer the camera
+    images wider, so a departure read as the cone's width would move the limb in depth. The
+    widening is marginalised out exactly: with ``d`` a station's samples' derivatives of the
+    expected value by the widening, ``W`` their weights and ``D = d' W d``, the rows and residuals
+    lose ``a d (d' W .)`` with ``a = (1 - sqrt(s / (D + s))) / D``, ``s = 1 / width_var``, whose
+    normal equations are those of the joint problem with the widening eliminated. The weights
+    stay diagonal; the Cauchy weights are the residuals' before.
+    """
     m = residual.shape[0]
     n_points = upper_points.shape[0]
     h = np.zeros((m, n_state))
@@ -1502,7 +1527,40 @@ def _sample_rows(
         scaled = residual[k] / robust_sigma
         w = 1.0 / (value_var * (1.0 + scaled * scaled)) if informative[k] else 0.0
         weights[k] = w * (tip_weight if p == n_points - 1 else point_weight)
-    return h, weights
+    out = residual.copy()
+    if width_var <= 0.0:
+        return h, weights, out
+    k_pts = points_per_edge
+    n_st = 2 * k_pts
+    station = np.full(m, -1)
+    d_sum = np.zeros(n_st)
+    dr = np.zeros(n_st)
+    dh = np.zeros((n_st, n_state))
+    for k in range(m):
+        p = index[k]
+        if p >= 4 * k_pts:
+            continue  # the hand tip stands alone
+        st = (p // (2 * k_pts)) * k_pts + p % k_pts
+        station[k] = st
+        wd = weights[k] * d_expected_d_bias[k]
+        d_sum[st] += wd * d_expected_d_bias[k]
+        dr[st] += wd * residual[k]
+        for q in range(n_state):
+            dh[st, q] += wd * h[k, q]
+    s = 1.0 / width_var
+    alpha = np.zeros(n_st)
+    for st in range(n_st):
+        if d_sum[st] > 0.0:
+            alpha[st] = (1.0 - math.sqrt(s / (d_sum[st] + s))) / d_sum[st]
+    for k in range(m):
+        st = station[k]
+        if st < 0 or alpha[st] == 0.0:
+            continue
+        c = alpha[st] * d_expected_d_bias[k]
+        out[k] -= c * dr[st]
+        for q in range(n_state):
+            h[k, q] -= c * dh[st, q]
+    return h, weights, out
 
 
 @njit(cache=True, nogil=True)
