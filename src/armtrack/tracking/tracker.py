@@ -1173,8 +1173,9 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     _bounds(geom.uv_px, geom.valid, np.zeros((0, 2)))
     upper_points = np.zeros(len(geom.uv_px), dtype=bool)
     rows = (meas.jacobian, meas.d_expected_d_bias, meas.residual, meas.informative, meas.contour_index)
-    for width_var in (0.0, 1.0):
-        _sample_rows(*rows, upper_points, 1.0, 1.0, 1.0, 1.0, width_var, 1, N_STATE, BIAS_UPPER, BIAS_FORE)
+    layout = (options.measurement.points_per_edge, N_STATE, BIAS_UPPER, BIAS_FORE)
+    for width_var in (0.0, 1.0):  # the kernel's two paths, exact cones and widenings marginalised
+        _sample_rows(*rows, upper_points, 1.0, 1.0, 1.0, 1.0, width_var, *layout)
     # the exponential map and the joints away from a chart's centre, and the report of the hand
     # tip's uncertainty with and without doubt
     joints, d_joints = joint_positions_with_jacobian(shape, chart, np.full(N_ANGLES, 0.01))
