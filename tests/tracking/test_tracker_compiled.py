@@ -133,7 +133,6 @@ def test_sample_rows_are_the_array_formulation() -> None:
             rs * sv,
             sv**2,
             0.0,
-            6,
             N_STATE,
             BIAS_UPPER,
             BIAS_FORE,
@@ -157,8 +156,8 @@ def test_sample_rows_marginalise_each_stations_widening_exactly() -> None:
     upper_points = np.arange(n_points) < 2 * k
     width_var = 1.7
     args = (jac, d_bias, residual, informative, index, upper_points, 0.5, 0.3, 0.4, 0.02)
-    h0, w0, r0 = _sample_rows(*args, 0.0, k, N_STATE, BIAS_UPPER, BIAS_FORE)
-    h1, w1, r1 = _sample_rows(*args, width_var, k, N_STATE, BIAS_UPPER, BIAS_FORE)
+    h0, w0, r0 = _sample_rows(*args, 0.0, N_STATE, BIAS_UPPER, BIAS_FORE)
+    h1, w1, r1 = _sample_rows(*args, width_var, N_STATE, BIAS_UPPER, BIAS_FORE)
     station = np.where(index < 4 * k, (index // (2 * k)) * k + index % k, -1)
     h_joint = np.hstack([h0, np.zeros((m, 2 * k))])
     edge = station >= 0

@@ -990,7 +990,6 @@ class Tracker:
             opts.robust_scale * sigma_v,
             sigma_v**2,
             self._width_var,
-            opts.measurement.points_per_edge,
             N_STATE,
             BIAS_UPPER,
             BIAS_FORE,
@@ -1173,9 +1172,8 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
     _bounds(geom.uv_px, geom.valid, np.zeros((0, 2)))
     upper_points = np.zeros(len(geom.uv_px), dtype=bool)
     rows = (meas.jacobian, meas.d_expected_d_bias, meas.residual, meas.informative, meas.contour_index)
-    layout = (options.measurement.points_per_edge, N_STATE, BIAS_UPPER, BIAS_FORE)
     for width_var in (0.0, 1.0):  # the kernel's two paths, exact cones and widenings marginalised
-        _sample_rows(*rows, upper_points, 1.0, 1.0, 1.0, 1.0, width_var, *layout)
+        _sample_rows(*rows, upper_points, 1.0, 1.0, 1.0, 1.0, width_var, N_STATE, BIAS_UPPER, BIAS_FORE)
     # the exponential map and the joints away from a chart's centre, and the report of the hand
     # tip's uncertainty with and without doubt
     joints, d_joints = joint_positions_with_jacobian(shape, chart, np.full(N_ANGLES, 0.01))
@@ -1490,7 +1488,6 @@ def _sample_rows(
     robust_sigma: float,
     value_var: float,
     width_var: float,
-    points_per_edge: int,
     n_state: int,
     bias_upper: int,
     bias_fore: int,
@@ -1503,7 +1500,8 @@ def _sample_rows(
     and a change to ``estimation/dynamics.py`` would not invalidate the cache of this file.
 
     With ``width_var`` > 0 (px^2), the two facing points at each place along a limb (a station)
-    share an unknown widening of that variance, independent between stations: a limb's true
+    share an unknown widening of that variance, independent between stations (the contour's
+    ``4 k + 1`` points are each limb's two edges of ``k`` points, then the hand tip): a limb's true
     profile departs from the cone's by muscles, clothes and the hand, and a limb nearer the camera
     images wider, so a departure read as the cone's width would move the limb in depth. The
     widening is marginalised out exactly: with ``d`` a station's samples' derivatives of the
@@ -1531,7 +1529,7 @@ def _sample_rows(
     out = residual.copy()
     if width_var <= 0.0:
         return h, weights, out
-    k_pts = points_per_edge
+    k_pts = (n_points - 1) // 4
     n_st = 2 * k_pts
     station = np.full(m, -1)
     d_sum = np.zeros(n_st)
