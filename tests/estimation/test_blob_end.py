@@ -1,4 +1,5 @@
-"""The compiled blob_end against its array formulation, on random blobs, rays and bodies."""
+"""The compiled blob_end against its array formulation, on random blobs, rays and bodies; a hand
+with a hole where the rays start."""
 
 from __future__ import annotations
 
@@ -19,7 +20,8 @@ def _reference(
     far_px: float,
     body: BlurLevel | None,
 ) -> NDArray[np.float64] | None:
-    """blob_end as the sixth to eleventh sessions wrote it, in whole-array operations."""
+    """blob_end as the sixth to eleventh sessions wrote it, in whole-array operations, with the
+    twenty-fifth's rays reached from a neighbouring ray (connected components of the ray grid)."""
     step = max(1.0, level.sigma_px / 2.0)
     dist = np.arange(start_px, far_px, step)
     if len(dist) < 2 or len(dirs) == 0:
@@ -33,13 +35,20 @@ def _reference(
     prof = np.where(ok, value, np.nan).reshape(rays, len(dist))
     seen = ~np.isnan(prof)
     inside = prof >= 0.5
-    starts_in = inside[:, 0]
-    falls = ~inside[:, 1:] & inside[:, :-1] & seen[:, 1:]
+    # the blob's cells: those joined to the rays' first samples, along rays and across neighbours
+    _, labels = cv2.connectedComponents(inside.astype(np.uint8), connectivity=4)
+    seeds = np.unique(labels[inside[:, 0], 0])
+    joined = inside & np.isin(labels, seeds)
+    starts_in = joined.any(axis=1)
+    j0 = np.where(starts_in, np.argmax(joined, axis=1), 0)
+    after = np.arange(len(dist))[None, :-1] >= j0[:, None]
+    falls = ~inside[:, 1:] & inside[:, :-1] & seen[:, 1:] & after
     n_steps = falls.shape[1]
     last_fall = np.where(falls.any(axis=1), n_steps - 1 - np.argmax(falls[:, ::-1], axis=1), -1)
-    filled = np.cumsum(inside, axis=1)[np.arange(rays), np.maximum(last_fall, 0)] / (
-        np.maximum(last_fall, 0) + 1.0
-    )
+    upto = np.maximum(last_fall, j0)
+    counts = np.cumsum(inside, axis=1)
+    before = np.where(j0 > 0, counts[np.arange(rays), np.maximum(j0 - 1, 0)], 0)
+    filled = (counts[np.arange(rays), upto] - before) / (upto - j0 + 1.0)
     all_seen = seen.all(axis=1)
     last_seen = np.where(all_seen, len(dist) - 1, np.maximum(np.argmin(seen, axis=1) - 1, 0))
     in_at_last = inside[np.arange(rays), last_seen]
@@ -101,3 +110,26 @@ def test_compiled_blob_end_is_the_array_formulation_to_the_bit(factor: int) -> N
             found += 1
     # enough ends are found for the comparison to say something, and not every ray finds one
     assert 300 <= found <= 1200, found
+
+
+def _shaded_hand(end_row: int) -> tuple[BlurLevel, NDArray[np.float64], NDArray[np.float64]]:
+    """A hand 10 px wide running down from the wrist to ``end_row`` (60: out of the image), with a
+    hole at its root where the rays start (shaded over a floor of its colours); the level, the
+    rays' origin and their directions, fanned +-30 degrees about the hand's axis."""
+    mask = np.zeros((60, 40), np.uint8)
+    mask[0:end_row, 15:25] = 1
+    mask[10:20, 18:23] = 0
+    level = blur_level(mask, PyramidLevel(1), origin_px=(0, 0))
+    ang = np.radians(np.linspace(-30.0, 30.0, 9)) + np.pi / 2
+    return level, np.array([20.0, 2.0]), np.stack([np.cos(ang), np.sin(ang)], axis=1)
+
+
+def test_a_hole_at_the_rays_start_does_not_hide_the_hand_beyond_it() -> None:
+    # the rays along the axis start in the hole; the blob reaches them from their neighbours,
+    # so the hand's end is its tip, not the side where the neighbours leave it (14.5, 22.5)
+    level, origin, dirs = _shaded_hand(45)
+    found = blob_end(level, origin, dirs, 9.0, 80.0)
+    assert found is not None and np.hypot(*(found - [20.0, 44.5])) < 1.0, found
+    # and a hand that runs on out of the image has no end in view
+    level, origin, dirs = _shaded_hand(60)
+    assert blob_end(level, origin, dirs, 9.0, 80.0) is None

@@ -519,8 +519,9 @@ def blob_end(
     """The farthest end of the blob that holds ``origin_px``, along rays from it.
 
     Along each ray the blob's end is the mask's last fall through 0.5 onto a seen sample, where
-    the ray starts inside the blob and stays mostly inside up to that fall. Samples out of the
-    image, or on ``body`` (blurred above 0.25), are not seen.
+    the blob reaches the ray (from its start, or across from a neighbouring ray it reaches: a
+    hole where the rays start is no other blob) and the ray stays mostly inside from there up to
+    that fall. Samples out of the image, or on ``body`` (blurred above 0.25), are not seen.
 
     Parameters
     ----------

@@ -237,6 +237,40 @@ def sample_across(
 
 
 @njit(cache=True, nogil=True)
+def _first_reached(inside: NDArray[np.bool_], rays: int, n: int) -> NDArray[np.intp]:
+    """On the grid of ``rays`` rays by ``n`` samples (``inside``, ray-major), the cells joined to
+    the rays' first samples through inside cells, a step along a ray or to the same sample of a
+    neighbouring ray at a time: per ray, the first such sample, or -1 where there is none."""
+    joined = np.zeros(rays * n, np.bool_)
+    stack = np.empty(rays * n, np.intp)
+    top = 0
+    for i in range(rays):
+        if inside[i * n]:
+            joined[i * n] = True
+            stack[top] = i * n
+            top += 1
+    while top > 0:
+        top -= 1
+        m = stack[top]
+        i, j = m // n, m % n
+        for di, dj in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+            ii, jj = i + di, j + dj
+            if 0 <= ii < rays and 0 <= jj < n:
+                k = ii * n + jj
+                if inside[k] and not joined[k]:
+                    joined[k] = True
+                    stack[top] = k
+                    top += 1
+    first = np.full(rays, -1, np.intp)
+    for i in range(rays):
+        for j in range(n):
+            if joined[i * n + j]:
+                first[i] = j
+                break
+    return first
+
+
+@njit(cache=True, nogil=True)
 def blob_end_kernel(
     img: F32Array,
     f: float,
@@ -255,8 +289,9 @@ def blob_end_kernel(
     """``armtrack.estimation.measurements.blob_end``'s rays, compiled: (found, x, y).
 
     Along each ray the samples inside the blob (0.5 and above, seen) are followed; the blob's end
-    is the ray's last fall onto a seen sample, where the ray starts inside and is at least 80 %
-    inside up to that fall, and does not run out of view while still inside. The farthest such
+    is the ray's last fall onto a seen sample, where the blob reaches the ray (from its start, or
+    from a neighbouring ray it reaches: :func:`_first_reached`), the ray is at least 80 % inside
+    from there up to that fall, and it does not run out of view while still inside. The farthest such
     end wins, unless a ray still inside where it stops being seen runs on farther (the blob goes
     on out of view: the end found is its side). The end lies between the fall's two samples,
     where the profile crosses 0.5.
@@ -273,27 +308,34 @@ def blob_end_kernel(
         on_body, _, _ = _bilinear(body_img, body_f, body_x0, body_y0, pts)
         for m in range(rays * n):
             seen[m] = seen[m] and on_body[m] <= 0.25
+    inside = np.empty(rays * n, np.bool_)
+    for m in range(rays * n):
+        inside[m] = seen[m] and value[m] >= 0.5
+    first = _first_reached(inside, rays, n)
     best = -1
     best_reach = -np.inf
     best_fall = -1
     runs_to = -np.inf
     for i in range(rays):
         o = i * n
-        # the blob must reach from the start of the ray; its end is the last fall, so that a hole
-        # in the mask (a shaded side, a watch) does not cut the hand short, as long as most of the
-        # ray up to that fall lies inside; a fall counts only onto a seen sample: leaving the
-        # image is not the hand's end
-        starts_in = seen[o] and value[o] >= 0.5
+        # the blob must reach the ray from its start, or from a neighbouring ray that it does
+        # (a hole at the start, the hand shaded where the floor has its colours, is no other
+        # blob); its end is the last fall, so that a hole in the mask (a shaded side, a watch)
+        # does not cut the hand short, as long as most of the ray from where the blob reaches it
+        # up to that fall lies inside; a fall counts only onto a seen sample: leaving the image is
+        # not the hand's end
+        j0 = first[i]
+        starts_in = j0 >= 0
         last_fall = -1
-        for j in range(n - 1):
-            if seen[o + j] and value[o + j] >= 0.5 and seen[o + j + 1] and not value[o + j + 1] >= 0.5:
+        for j in range(max(j0, 0), n - 1):
+            if inside[o + j] and seen[o + j + 1] and not value[o + j + 1] >= 0.5:
                 last_fall = j
-        upto = max(last_fall, 0)
+        upto = max(last_fall, j0, 0)
         count = 0
-        for j in range(upto + 1):
-            if seen[o + j] and value[o + j] >= 0.5:
+        for j in range(max(j0, 0), upto + 1):
+            if inside[o + j]:
                 count += 1
-        filled = count / (upto + 1.0)
+        filled = count / (upto - max(j0, 0) + 1.0)
         # the last sample the ray sees, and whether the blob is still there
         last_seen = n - 1
         all_seen = True
