@@ -291,10 +291,10 @@ def blob_end_kernel(
     Along each ray the samples inside the blob (0.5 and above, seen) are followed; the blob's end
     is the ray's last fall onto a seen sample, where the blob reaches the ray (from its start, or
     from a neighbouring ray it reaches: :func:`_first_reached`), the ray is at least 80 % inside
-    from there up to that fall, and it does not run out of view while still inside. The farthest such
-    end wins, unless a ray still inside where it stops being seen runs on farther (the blob goes
-    on out of view: the end found is its side). The end lies between the fall's two samples,
-    where the profile crosses 0.5.
+    from there up to that fall, and it does not run out of view while still inside. The farthest
+    such end wins, unless a ray the blob reaches, still inside where it stops being seen, runs on
+    farther (the blob goes on out of view: the end found is its side). The end lies between the
+    fall's two samples, where the profile crosses 0.5.
     """
     rays = dirs.shape[0]
     n = dist.shape[0]
@@ -324,18 +324,18 @@ def blob_end_kernel(
         # does not cut the hand short, as long as most of the ray from where the blob reaches it
         # up to that fall lies inside; a fall counts only onto a seen sample: leaving the image is
         # not the hand's end
-        j0 = first[i]
-        starts_in = j0 >= 0
+        reached = first[i] >= 0
+        j0 = max(first[i], 0)
         last_fall = -1
-        for j in range(max(j0, 0), n - 1):
+        for j in range(j0, n - 1):
             if inside[o + j] and seen[o + j + 1] and not value[o + j + 1] >= 0.5:
                 last_fall = j
-        upto = max(last_fall, j0, 0)
+        upto = max(last_fall, j0)
         count = 0
-        for j in range(max(j0, 0), upto + 1):
+        for j in range(j0, upto + 1):
             if inside[o + j]:
                 count += 1
-        filled = count / (upto - max(j0, 0) + 1.0)
+        filled = count / (upto - j0 + 1.0)
         # the last sample the ray sees, and whether the blob is still there
         last_seen = n - 1
         all_seen = True
@@ -347,14 +347,14 @@ def blob_end_kernel(
         in_at_last = seen[o + last_seen] and value[o + last_seen] >= 0.5
         # a ray whose blob runs out of the image has no end in view: the tip may be beyond
         exits = not all_seen and in_at_last
-        if starts_in and last_fall >= 0 and filled >= 0.8 and not exits and dist[upto] > best_reach:
+        if reached and last_fall >= 0 and filled >= 0.8 and not exits and dist[upto] > best_reach:
             best, best_reach, best_fall = i, dist[upto], last_fall
         # a ray still inside the blob where it leaves the image or the search, farther out than
         # the best end, says that the hand goes on: the end found is the blob's side, not its tip
         # (a ray that crosses a gap into another blob running out of view counts too: then no
         # tip is found, where one might be; asking the ray to stay mostly inside lost more than
         # it won, 69 % against 74 % of frames tracked on docs/figures.py)
-        if starts_in and in_at_last:
+        if reached and in_at_last:
             runs_to = max(runs_to, dist[last_seen])
     if best < 0 or runs_to > best_reach:
         return False, 0.0, 0.0
