@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import pytest
 from painted import noisy, painted_arm
 
+from armtrack.estimation import measurements
 from armtrack.estimation.measurements import search_tip_around
 from armtrack.geometry.arm import ArmPose, ArmShape, joint_positions
 from armtrack.geometry.setup import Setup, StartPose
@@ -49,6 +51,23 @@ def test_the_tip_around_the_elbow_is_the_blobs_farthest_end_clear_of_the_upper_a
     level = blur_level(_arm_mask(upper_to_border=False))
     found = search_tip_around(level, ELBOW, toward_shoulder, start_px=8.0, reach_px=110.0, clear_deg=0.0)
     assert found is not None and abs(found[1] - 49.5) < 2.0
+
+
+@pytest.mark.parametrize("shoulder_deg", [0.0, 100.0, 270.0, 355.0])
+def test_the_rays_around_the_elbow_are_listed_round_the_circle(
+    monkeypatch: pytest.MonkeyPatch, shoulder_deg: float
+) -> None:
+    # blob_end joins the blob across rays next to each other in its list: they must be next to
+    # each other on the circle (11.25 degrees apart), not the two flanking the cleared arc
+    seen: list[np.ndarray] = []
+    monkeypatch.setattr(measurements, "blob_end", lambda level, origin, dirs, *a, **k: seen.append(dirs))
+    toward = np.array([np.cos(np.radians(shoulder_deg)), np.sin(np.radians(shoulder_deg))])
+    level = blur_level(_arm_mask(upper_to_border=True))
+    search_tip_around(level, ELBOW, toward, start_px=8.0, reach_px=110.0)
+    (dirs,) = seen
+    assert 20 <= len(dirs) < 32
+    steps = np.degrees(np.arccos(np.clip(np.sum(dirs[1:] * dirs[:-1], axis=1), -1.0, 1.0)))
+    np.testing.assert_allclose(steps, 360.0 / 32, atol=1e-9)
 
 
 def _scene() -> tuple[Setup, list[np.ndarray], np.ndarray]:

@@ -503,7 +503,14 @@ def search_tip_around(
     ang = np.arange(rays) * (2.0 * np.pi / rays)
     dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
     if clear_deg > 0:
-        dirs = dirs[dirs @ toward_shoulder < np.cos(np.radians(clear_deg))]
+        keep = dirs @ toward_shoulder < np.cos(np.radians(clear_deg))
+        # listed from just past the cleared arc round to it, so that rays next to each other in
+        # the list are next to each other on the circle (blob_end joins the blob across them)
+        cleared = np.nonzero(~keep)[0]
+        if len(cleared) and keep.any():
+            dirs = np.roll(dirs, -int((cleared[-1] + 1) % rays), axis=0)
+            keep = np.roll(keep, -int((cleared[-1] + 1) % rays))
+        dirs = dirs[keep]
     return blob_end(level, elbow_uv_px, dirs, start_px, reach_px, body=body)
 
 
