@@ -507,10 +507,8 @@ def search_tip_around(
         # listed from just past the cleared arc round to it, so that rays next to each other in
         # the list are next to each other on the circle (blob_end joins the blob across them)
         cleared = np.nonzero(~keep)[0]
-        if len(cleared) and keep.any():
-            dirs = np.roll(dirs, -int((cleared[-1] + 1) % rays), axis=0)
-            keep = np.roll(keep, -int((cleared[-1] + 1) % rays))
-        dirs = dirs[keep]
+        first = int(cleared[-1] + 1) % rays if len(cleared) else 0
+        dirs = np.roll(dirs, -first, axis=0)[np.roll(keep, -first)]
     return blob_end(level, elbow_uv_px, dirs, start_px, reach_px, body=body)
 
 

@@ -344,7 +344,7 @@ def blob_end_kernel(
                 all_seen = False
                 last_seen = max(j - 1, 0)
                 break
-        in_at_last = seen[o + last_seen] and value[o + last_seen] >= 0.5
+        in_at_last = inside[o + last_seen]
         # a ray whose blob runs out of the image has no end in view: the tip may be beyond
         exits = not all_seen and in_at_last
         if reached and last_fall >= 0 and filled >= 0.8 and not exits and dist[upto] > best_reach:
