@@ -146,3 +146,84 @@ def test_rows_behind_the_camera_are_invalid() -> None:
     np.testing.assert_allclose(np.linalg.norm(geom.normal_px[v], axis=1), 1.0, atol=1e-12)
     # the kernel's depth limit is the camera module's
     assert contour_kernel._MIN_DEPTH_M == camera_module.MIN_DEPTH_M
+
+
+def _inside_limb(pts: np.ndarray, start: np.ndarray, end: np.ndarray, r0: float, r1: float) -> np.ndarray:
+    """Whether points (M, 3) lie inside the truncated cone from ``start`` (radius r0) to ``end``."""
+    axis = end - start
+    s = (pts - start) @ axis / (axis @ axis)
+    radial = np.linalg.norm(pts - start - s[:, None] * axis, axis=1)
+    return (s > 0) & (s < 1) & (radial < r0 + s * (r1 - r0))
+
+
+def _hidden_by_ray_marching(
+    camera: Camera, shape: ArmShape, chart: ArmChart, angles: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per limb edge point (4K,): does the camera's ray to its contact point pass through the
+    other limb (the hand a cylinder as wide as the wrist) before reaching it, and is the point
+    inside the other limb (the cones run into each other by the elbow)? Marched in 4000 steps,
+    from the arm's geometry alone."""
+    joints, _ = joint_positions_with_jacobian(shape, chart, angles)
+    opts = MeasurementOptions(points_per_edge=k)
+    (u0, u1), (f0, f1) = (np.asarray(d) / 2.0 for d in (shape.upper_arm_diameter, shape.forearm_diameter))
+    solids = [
+        [(joints.shoulder, joints.elbow, u0, u1)],
+        [(joints.elbow, joints.wrist, f0, f1), (joints.wrist, joints.hand, f1, f1)],
+    ]
+    steps = np.linspace(0.0, 0.999, 4000)[:, None]
+    hidden, buried = [], []
+    for seg, (start, end, diam, span) in enumerate(
+        (
+            (joints.shoulder, joints.elbow, shape.upper_arm_diameter, opts.upper_span),
+            (joints.elbow, joints.wrist, shape.forearm_diameter, opts.fore_span),
+        )
+    ):
+        r0, r1 = diam[0] / 2.0, diam[1] / 2.0
+        sil = cone_silhouette(camera.position, start, end, r0, r1)
+        pts = ruling_points(start, end, r0, r1, sil.w, np.linspace(span[0], span[1], k)).reshape(-1, 3)
+        for p in pts:
+            ray = camera.position + steps * (p - camera.position)
+            hidden.append(any(_inside_limb(ray, *solid).any() for solid in solids[1 - seg]))
+            buried.append(any(_inside_limb(p[None], *solid)[0] for solid in solids[1 - seg]))
+    return np.array(hidden), np.array(buried)
+
+
+def test_covered_points_are_those_the_other_limb_hides() -> None:
+    """Over random poses, the edge points the kernel marks covered (the other limb's band in
+    the image, nearer the camera) are those whose ray passes through the other limb; a forearm
+    folded up in front of the upper arm hides the upper arm's outer edge and nothing of itself.
+    Points inside the other limb (where the cones run into each other by the elbow) are left out."""
+    camera = paper_camera()
+    shape = ArmShape()
+    k = 6
+    rng = np.random.default_rng(3)
+    agree = total = hidden_count = 0
+    while total < 2000:
+        up = rng.normal(size=3) + np.array([0.5, 0.0, -1.0])
+        fo = rng.normal(size=3)
+        pose = ArmPose(up / np.linalg.norm(up), fo / np.linalg.norm(fo))
+        if not pose.flexion_within(np.radians(160.0)):
+            continue
+        chart = ArmChart.at(pose)
+        geom = contour_geometry(
+            camera, shape, chart, np.zeros(4), MeasurementOptions(points_per_edge=k, hidden_points=True)
+        )
+        hidden, buried = _hidden_by_ray_marching(camera, shape, chart, np.zeros(4), k)
+        judged = geom.valid[: 4 * k] & ~buried
+        agree += int((geom.covered[: 4 * k] == hidden)[judged].sum())
+        total += int(judged.sum())
+        hidden_count += int(hidden[judged].sum())
+        assert not geom.covered[-1]
+    assert hidden_count > 0.05 * total  # the poses fold the arm often enough to test something
+    assert agree > 0.99 * total
+    # the upper arm hanging a little forward, the forearm folded up toward the face
+    up, fo = np.array([0.25, 0.0, -1.0]), np.array([0.45, 0.15, 1.0])
+    chart = ArmChart.at(ArmPose(up / np.linalg.norm(up), fo / np.linalg.norm(fo)))
+    geom = contour_geometry(
+        camera, shape, chart, np.zeros(4), MeasurementOptions(points_per_edge=k, hidden_points=True)
+    )
+    reference, _ = _hidden_by_ray_marching(camera, shape, chart, np.zeros(4), k)
+    assert geom.covered[: 2 * k].sum() >= 3 and not geom.covered[2 * k :].any()
+    # (by the elbow, where the two cones run into each other, the forearm's first point is
+    # inside the upper arm's cone: no edge of either is seen there, and the kernel does not say)
+    np.testing.assert_array_equal(geom.covered[: 2 * k], reference[: 2 * k])

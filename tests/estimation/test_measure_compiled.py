@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from numpy.typing import NDArray
@@ -27,7 +29,8 @@ def _reference(
     bias_px: float | NDArray[np.float64],
     other: tuple[BlurLevel, NDArray[np.bool_]] | None,
 ) -> Measurements:
-    """measure() and its edge test as the fourth to eleventh sessions wrote them, in arrays."""
+    """measure() and its edge test as the fourth to eleventh sessions wrote them, in arrays, and the
+    twenty-sixth session's hidden points."""
     offsets = np.asarray(options.offsets, dtype=float) * level.sigma_px
     n = len(geometry.uv_px)
     s_count = len(offsets)
@@ -60,7 +63,20 @@ def _reference(
     ok = (rms < options.edge_fit_tol) & (np.abs(shift) < options.max_shift_sigma * level.sigma_px)
     jac[~valid] = 0.0
     d_bias = np.where(valid, d_bias, 0.0)
-    return Measurements(pts, residual, jac, d_bias, expected, value, informative & ok[idx], valid, idx)
+    # a covered point is hidden where the hiding limb's mask (the other one's, or the one mask)
+    # is at least half full over its valid samples
+    hider = np.array(value)
+    if other is not None:
+        for where, lev in ((~in_b, other[0]), (in_b, level)):
+            hider[where] = sample(lev, pts[where])[0]
+    rows = geometry.covered[idx] & valid
+    full = np.bincount(idx[rows], weights=hider[rows], minlength=n) / np.maximum(
+        np.bincount(idx[rows], minlength=n), 1
+    )
+    hidden = geometry.covered & (full >= 0.5)
+    return Measurements(
+        pts, residual, jac, d_bias, expected, value, informative & ok[idx], valid, idx, hidden
+    )
 
 
 @pytest.fixture(scope="module")
@@ -87,11 +103,13 @@ def test_compiled_measure_is_the_array_formulation_to_the_bit(frame_mask: tuple,
     part = mask[10:, 6:].copy()
     part[: part.shape[0] // 3] = 0
     level_b = blur_level(part, PyramidLevel(factor), origin_px=(6, 10))
-    informative = 0
+    informative = hidden = shown = 0
     for trial in range(40):
         angles = rng.normal(0.0, 0.08, 4)
         geom = contour_geometry(seq.setup.camera, seq.setup.arm, chart, angles, opts)
         n = len(geom.uv_px)
+        if trial % 4 == 1:  # some points hidden by the other limb
+            geom = replace(geom, covered=np.r_[rng.random(n - 1) < 0.3, False])
         bias: float | np.ndarray = float(rng.normal(0, 0.5)) if trial % 2 else rng.normal(0, 0.5, n)
         other = (level_b, rng.random(n) < 0.5) if trial % 3 else None
         want = _reference(geom, level, opts, bias, other)
@@ -100,5 +118,9 @@ def test_compiled_measure_is_the_array_formulation_to_the_bit(frame_mask: tuple,
             a, b = getattr(want, name), getattr(got, name)
             assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), name
         informative += int(got.informative.sum())
-    # the frames' edges are seen: the comparison covers the edge test's both outcomes
+        hidden += int(got.hidden.sum())
+        shown += int((geom.covered & ~got.hidden).sum())
+    # the frames' edges are seen: the comparison covers the edge test's both outcomes, and the
+    # hidden test's
     assert informative > 400
+    assert hidden > 10 and shown > 10

@@ -32,6 +32,7 @@ def _random_measurements(rng: np.random.Generator, n: int = 25, s: int = 4) -> M
         informative=valid & (rng.random(m) < 0.7),
         valid=valid,
         contour_index=np.repeat(np.arange(n), s),
+        hidden=rng.random(n) < 0.2,
     )
 
 
@@ -44,7 +45,7 @@ def _agreement_reference(meas: Measurements) -> tuple[np.ndarray, np.ndarray]:
     informative = np.bincount(idx, weights=meas.informative.astype(float), minlength=n)
     has = valid_count > 0
     mean_res = np.where(has, abs_res / np.maximum(valid_count, 1.0), np.inf)
-    judged = has & (flat_fg < valid_count)
+    judged = has & (flat_fg < valid_count) & ~meas.hidden[:n]  # a hidden point is not judged
     return judged, judged & (mean_res < 0.25) & (informative >= 2)
 
 

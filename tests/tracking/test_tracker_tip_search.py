@@ -32,6 +32,7 @@ def _geometry(tip: np.ndarray = PREDICTED_TIP) -> ContourGeometry:
         joints=JointPositions(z, z, z, z),
         d_joints_d_angles=np.zeros((3, 3, 4)),
         wrist_uv_px=WRIST.copy(),
+        covered=np.zeros(n, dtype=bool),
     )
 
 

@@ -349,3 +349,74 @@ def contour_kernel(  # type: ignore[no-untyped-def]
         d_uv[n - 1] = jac_h @ d_joints[2]
         valid[n - 1] = True
     return uv, normal, width, d_uv, valid, joints, d_joints, wrist_uv
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def covered_kernel(  # type: ignore[no-untyped-def]
+    uv, valid, joints, lengths, radii, t_upper, t_fore, cam_pos, world2cam, intrinsics, dist
+):
+    """Which limb edge points the other limb hides: a point is covered where it images inside
+    the other limb's band (its axis from the shoulder to the elbow, or from the elbow to the
+    hand tip, the hand as wide as the wrist) and that limb's axis there is nearer the camera
+    than the point's own limb's axis at the point's station.
+
+    Parameters are :func:`contour_kernel`'s (``uv``, ``valid``, ``joints`` its outputs). The
+    band's half-width is the cone's radius over its depth times ``fx`` (distortion left out);
+    an image fraction along the other axis is taken back to the world's by its endpoints'
+    depths (perspective), where the radius and the depth are read.
+
+    Returns
+    -------
+    covered : (4K + 1,) bool array
+        False at the hand tip.
+    """
+    n = uv.shape[0]
+    k = len(t_upper)
+    covered = np.zeros(n, dtype=np.bool_)
+    fx, fy, cx, cy = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3]
+    ends = np.empty((2, 2, 2))  # per limb: image of its axis' start and end
+    depth = np.empty((2, 2))
+    jac = np.empty((2, 3))
+    uv_p = np.empty(2)
+    for limb in range(2):
+        for e in range(2):
+            pt = joints[limb + e] if limb == 0 else joints[1 + 2 * e]  # forearm: elbow, hand tip
+            if not _project(pt, cam_pos, world2cam, fx, fy, cx, cy, dist, uv_p, jac):
+                return covered
+            ends[limb, e] = uv_p
+            depth[limb, e] = (world2cam @ (pt - cam_pos))[2]
+    for seg in range(2):
+        other = 1 - seg
+        ax = ends[other, 1, 0] - ends[other, 0, 0]
+        ay = ends[other, 1, 1] - ends[other, 0, 1]
+        len2 = ax * ax + ay * ay
+        if len2 < 1.0:
+            continue
+        z_s, z_e = depth[other, 0], depth[other, 1]
+        # the point's own axis depth at its station (the forearm's stations run to the wrist)
+        own_s = depth[seg, 0]
+        own_e = (
+            depth[0, 1] if seg == 0 else depth[1, 0] + (depth[1, 1] - depth[1, 0]) * lengths[1] / lengths[2]
+        )
+        t_own = t_upper if seg == 0 else t_fore
+        for row in range(2 * k):
+            out = 2 * k * seg + row
+            if not valid[out]:
+                continue
+            du = uv[out, 0] - ends[other, 0, 0]
+            dv = uv[out, 1] - ends[other, 0, 1]
+            t = (du * ax + dv * ay) / len2
+            if not 0.0 < t < 1.0:
+                continue
+            lateral = abs(du * ay - dv * ax) / math.sqrt(len2)
+            s = t * z_s / ((1.0 - t) * z_e + t * z_s)
+            z = z_s + s * (z_e - z_s)
+            if other == 0:
+                radius = radii[0, 0] + s * (radii[0, 1] - radii[0, 0])
+            else:
+                along = min(s * lengths[2] / lengths[1], 1.0)
+                radius = radii[1, 0] + along * (radii[1, 1] - radii[1, 0])
+            tj = t_own[row % k]
+            if lateral < fx * radius / z and z < own_s + tj * (own_e - own_s):
+                covered[out] = True
+    return covered

@@ -21,7 +21,7 @@ from numba import njit
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
-from armtrack.estimation.contour_kernel import contour_kernel
+from armtrack.estimation.contour_kernel import contour_kernel, covered_kernel
 from armtrack.geometry.arm import ArmChart, ArmShape, JointPositions
 from armtrack.geometry.camera import Camera
 from armtrack.geometry.outline import cone_outline
@@ -62,6 +62,12 @@ class MeasurementOptions:
     edge_fit_tol: float = 0.12
     #: Shifts beyond this many blur sigmas are outside the linear range: the point is left out.
     max_shift_sigma: float = 2.5
+    #: Edge points the other limb hides (it images over them, nearer the camera, and its mask
+    #: is at least half full there) are not judged when the tracker asks how much of the
+    #: contour agrees with the image; their samples enter the update as before. Off by default:
+    #: it mends a forearm before the upper arm taken for a wrong pose, but over whole
+    #: sequences it measured no better (README, "A limb the other hides").
+    hidden_points: bool = False
 
     @property
     def count(self) -> int:
@@ -88,6 +94,10 @@ class ContourGeometry:
     d_joints_d_angles : (3, 3, 4) array
     wrist_uv_px : (2,) array
         The wrist's image point.
+    covered : (N,) bool array
+        Edge points the other limb covers (it images over them, nearer the camera), so that
+        their own limb's edge is not in view there where that limb is
+        (:func:`~armtrack.estimation.contour_kernel.covered_kernel`; ``Measurements.hidden``).
     """
 
     uv_px: FloatArray
@@ -98,6 +108,7 @@ class ContourGeometry:
     joints: JointPositions
     d_joints_d_angles: FloatArray
     wrist_uv_px: FloatArray
+    covered: BoolArray
 
 
 def contour_geometry(
@@ -110,6 +121,8 @@ def contour_geometry(
     :func:`armtrack.estimation.contour_kernel.contour_kernel`.
     """
     intrinsics, shoulder, lengths, radii = _constants(camera, shape)
+    t_upper = _span(options.upper_span[0], options.upper_span[1], options.points_per_edge)
+    t_fore = _span(options.fore_span[0], options.fore_span[1], options.points_per_edge)
     uv, normal, width, d_uv, valid, joints, d_joints, wrist_uv = contour_kernel(
         camera.position,
         camera.world2cam,
@@ -125,10 +138,19 @@ def contour_geometry(
             ]
         ),
         np.asarray(angles, dtype=float),
-        _span(options.upper_span[0], options.upper_span[1], options.points_per_edge),
-        _span(options.fore_span[0], options.fore_span[1], options.points_per_edge),
+        t_upper,
+        t_fore,
     )
-    return ContourGeometry(uv, normal, width, d_uv, valid, JointPositions(*joints), d_joints, wrist_uv)
+    if options.hidden_points:
+        covered = covered_kernel(
+            uv, valid, joints, lengths, radii, t_upper, t_fore, camera.position, camera.world2cam,
+            intrinsics, camera.distortion,
+        )  # fmt: skip
+    else:
+        covered = np.zeros(len(uv), dtype=bool)
+    return ContourGeometry(
+        uv, normal, width, d_uv, valid, JointPositions(*joints), d_joints, wrist_uv, covered
+    )
 
 
 #: The camera's intrinsics and the arm's shoulder, lengths and radii, as the kernel takes them.
@@ -250,6 +272,10 @@ class Measurements:
     valid : (M,) bool array
     contour_index : (M,) int array
         Which contour point each sample belongs to.
+    hidden : (N,) bool array
+        Per contour point, whether the other limb hides it: ``ContourGeometry.covered`` where
+        the covering limb's mask is at least half full over the point's samples (so that a pose
+        cannot excuse its limb's misses by covering them where the other limb is not).
     """
 
     uv_px: FloatArray
@@ -261,6 +287,7 @@ class Measurements:
     informative: BoolArray
     valid: BoolArray
     contour_index: NDArray[np.intp]
+    hidden: BoolArray
 
 
 def measure(
@@ -276,7 +303,8 @@ def measure(
 
     ``other = (level_b, points)`` samples the contour points where ``points`` (N,) holds in
     ``level_b`` instead: another limb's mask at the same pyramid level (the same factor and blur,
-    which the expected profiles assume)."""
+    which the expected profiles assume). A point the other limb covers is hidden where that
+    limb is seen: in the level the point is not sampled in (or the one level)."""
     offsets = np.asarray(options.offsets, dtype=float) * level.sigma_px  # (S,)
     n = len(geometry.uv_px)
     bias = np.ascontiguousarray(np.broadcast_to(np.asarray(bias_px, dtype=float), (n,)))
@@ -310,7 +338,22 @@ def measure(
         options.edge_fit_tol,
         options.max_shift_sigma * level.sigma_px,
     )
-    return Measurements(pts, residual, jac, d_bias, expected, value, informative, valid, idx)
+    hidden = geometry.covered.copy()
+    if hidden.any():
+        # hidden where the covering limb is seen: its mask at least half full over the point's
+        # valid samples (one mask for both limbs, or the other limb's)
+        rows = hidden[idx] & valid
+        cover = value[rows]
+        if other is not None:
+            in_b = points_b[idx[rows]]
+            for where, lev in ((in_b, level), (~in_b, level_b)):
+                if where.any():
+                    cover[where] = sample(lev, pts[rows][where])[0]
+        full = np.bincount(idx[rows], weights=cover, minlength=n) / np.maximum(
+            np.bincount(idx[rows], minlength=n), 1
+        )
+        hidden &= full >= 0.5
+    return Measurements(pts, residual, jac, d_bias, expected, value, informative, valid, idx, hidden)
 
 
 _NO_POINTS = np.zeros(0, dtype=bool)

@@ -1584,9 +1584,14 @@ def _bounds(uv: FloatArray, valid: NDArray[np.bool_], extra: FloatArray) -> tupl
 
 def _point_agreement(meas: Measurements) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """Per contour point: is it judged (some of its samples see something other than a flat
-    region of foreground, such as the torso behind the arm), and does it agree with the model?"""
+    region of foreground, such as the torso behind the arm, and the other limb does not hide
+    it), and does it agree with the model?"""
     n = int(meas.contour_index.max()) + 1 if len(meas.contour_index) else 0
-    return _agreement(meas.contour_index, meas.valid, meas.residual, meas.measured, meas.informative, n)
+    judged, agree = _agreement(
+        meas.contour_index, meas.valid, meas.residual, meas.measured, meas.informative, n
+    )
+    seen = ~meas.hidden[:n]
+    return judged & seen, agree & seen
 
 
 @njit(cache=True, nogil=True)
