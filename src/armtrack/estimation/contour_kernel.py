@@ -1,4 +1,5 @@
-"""The predicted contour and its Jacobian, compiled: the per-frame path's hottest function.
+"""The predicted contour and its Jacobian, compiled: the per-frame path's hottest function;
+and, beside it, which of the contour's points the other limb covers (``covered_kernel``).
 
 :func:`armtrack.estimation.measurements.contour_geometry` is called one to three times a frame
 and is built of about a hundred small array operations (the chart's exponential map, the joint
