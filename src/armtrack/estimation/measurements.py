@@ -345,10 +345,10 @@ def measure(
         rows = hidden[idx] & valid
         cover = value[rows]
         if other is not None:
-            in_b = points_b[idx[rows]]
+            at, in_b = pts[rows], points_b[idx[rows]]
             for where, lev in ((in_b, level), (~in_b, level_b)):
                 if where.any():
-                    cover[where] = sample(lev, pts[rows][where])[0]
+                    cover[where] = sample(lev, at[where])[0]
         full = np.bincount(idx[rows], weights=cover, minlength=n) / np.maximum(
             np.bincount(idx[rows], minlength=n), 1
         )
