@@ -17,12 +17,17 @@ def test_limb_masks_are_the_back_projection_anded_with_the_foreground_and_closed
     rng = np.random.default_rng(3)
     ycc = rng.integers(0, 256, (61, 47, 3), dtype=np.uint8)
     fg = (rng.random((61, 47)) < 0.7).astype(np.uint8)
-    # a table that keeps every colour first, so that the removing ones' slots are not their places
-    tables = [LimbColours((rng.random((BINS, BINS)) < p).astype(np.float32)) for p in (1.0, 0.3, 0.6)]
+    # a table that keeps every colour first, so that the removing ones' slots are not their
+    # places; the removing ones with luminance floors of their own (none, and one)
+    tables = [
+        LimbColours((rng.random((BINS, BINS)) < p).astype(np.float32), floor)
+        for p, floor in ((1.0, 90), (0.3, 0), (0.6, 70))
+    ]
     got = limb_masks(ycc, fg, tables)
     for table, mask in zip(tables[1:], got[1:], strict=True):
         keep = cv2.calcBackProject([ycc], [1, 2], table.keep, [0, 256, 0, 256], 1.0)
-        want = cv2.morphologyEx(fg & keep, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+        lit = (ycc[..., 0] >= table.min_luma).astype(np.uint8)
+        want = cv2.morphologyEx(fg & keep & lit, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
         assert np.array_equal(mask, want)
         assert mask.any() and not np.array_equal(mask, fg)
     # a table that keeps every colour gives the foreground itself

@@ -94,6 +94,14 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         "then also tell depth by the limb's width)",
     )
     g.add_argument(
+        "--dark-floor",
+        type=float,
+        default=_DEFAULT.colour.dark_floor if _DEFAULT.colour is not None else 0.0,
+        metavar="F",
+        help="a limb's colour mask leaves out pixels darker than F times the luminance below which 5%% "
+        "of its own pixels lay when it was learned (in deep shade every colour looks grey; 0 = none)",
+    )
+    g.add_argument(
         "--accel-density",
         type=float,
         default=_DEFAULT.dynamics.accel_density,
@@ -138,6 +146,8 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             raise UserError(f"{flag} must be positive and finite, got {getattr(args, name)}")
     if not 0 <= args.limb_profile < math.inf:
         raise UserError(f"--limb-profile must be zero or a number of pixels, got {args.limb_profile}")
+    if not 0.0 <= args.dark_floor < 1.0:
+        raise UserError(f"--dark-floor must be a fraction, 0 (none) to below 1, got {args.dark_floor}")
     if not 0 <= args.velocity_damping < math.inf:
         raise UserError(f"--velocity-damping must be zero or positive, got {args.velocity_damping}")
     if args.mirror_check < 0:
@@ -166,6 +176,9 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
         dynamics=replace(
             _DEFAULT.dynamics, accel_density=args.accel_density, velocity_damping=args.velocity_damping
         ),
+        colour=None
+        if _DEFAULT.colour is None
+        else replace(_DEFAULT.colour, dark_floor=args.dark_floor or None),
         levels=levels,
         scale_to_image=not args.fixed_levels,
         station_width_std_px=args.limb_profile or None,

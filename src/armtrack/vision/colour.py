@@ -6,7 +6,11 @@ start pose armtrack learns, for each limb, a histogram of its pixels' chrominanc
 one of the rest of the foreground. A limb's mask keeps the foreground pixels whose colour is
 not clearly the rest's: a bare forearm in front of a shirt stands out; a sleeve of the shirt's
 own colour stays as the paper had it (flat, carrying no weight), never worse. Chrominance is
-used without luminance so that shading and gain changes do not move a colour between bins.
+used without luminance so that gain changes do not move a colour between bins. But shading
+scales a colour's chrominance (its offset from grey) with its luminance, so every colour in deep
+shade looks alike, near grey: a sleeve's shaded rim would pass for a rare colour, and so for
+the forearm's. A limb's mask therefore also leaves out pixels far darker than the limb's own were
+when it was learned.
 """
 
 from __future__ import annotations
@@ -43,18 +47,25 @@ class ColourOptions:
         ... and where it makes at least this share of the rest's pixels (rare colours stay).
     smooth_bins : float
         Gaussian smoothing of the histograms, in bins, so that nearby shades generalise.
+    dark_floor : float or None
+        A limb's mask leaves out pixels darker than this fraction of the luminance below which
+        5 % of the limb's own pixels lay when it was learned (None: no floor, as before).
     """
 
     ratio: float = 4.0
     min_share: float = 0.002
     smooth_bins: float = 1.0
+    dark_floor: float | None = 0.5
 
 
 @dataclass(frozen=True, eq=False)
 class LimbColours:
-    """A limb's keep-table over (Cr, Cb) bins: (BINS, BINS) float32 of 0 and 1."""
+    """A limb's keep-table over (Cr, Cb) bins: (BINS, BINS) float32 of 0 and 1; and the
+    luminance below which a pixel's chrominance cannot be the limb's (0: none), which applies
+    where the table removes a colour."""
 
     keep: F32Array
+    min_luma: int = 0
 
     @cached_property
     def removes_anything(self) -> bool:
@@ -110,7 +121,10 @@ def learn_limb_colours(
         p_limb = _histogram(ycc, limb, opts.smooth_bins)
         p_rest = _histogram(ycc, rest, opts.smooth_bins)
         remove = (p_rest > opts.ratio * p_limb) & (p_rest > opts.min_share)
-        out.append(LimbColours(np.where(remove, 0.0, 1.0).astype(np.float32)))
+        floor = 0
+        if opts.dark_floor is not None:
+            floor = int(opts.dark_floor * float(np.percentile(ycc[..., 0][limb == 1], 5.0)))
+        out.append(LimbColours(np.where(remove, 0.0, 1.0).astype(np.float32), floor))
     return out
 
 
@@ -134,7 +148,8 @@ def limb_masks(ycc: U8Array, foreground: U8Array, colours: Sequence[LimbColours]
     # OpenCV's back projection (calcBackProject over _RANGES) with a table of 0 and 1, ANDed
     # with the foreground: the same pixels, with one pass over them for all the limbs
     tables = np.stack([colours[i].table for i in removing])
-    kept = _keep_lookup(ycc, foreground, tables, _SHIFT)
+    floors = np.array([colours[i].min_luma for i in removing], dtype=np.uint8)
+    kept = _keep_lookup(ycc, foreground, tables, floors, _SHIFT)
     for slot, i in enumerate(removing):
         # a closing fills the speckle where a limb's shaded side strays into the rest's colours
         out[i] = np.asarray(cv2.morphologyEx(kept[slot], cv2.MORPH_CLOSE, _CLOSE_KERNEL), dtype=np.uint8)
@@ -142,9 +157,10 @@ def limb_masks(ycc: U8Array, foreground: U8Array, colours: Sequence[LimbColours]
 
 
 @njit(cache=True, nogil=True)
-def _keep_lookup(ycc: U8Array, foreground: U8Array, tables: U8Array, shift: int) -> U8Array:
+def _keep_lookup(ycc: U8Array, foreground: U8Array, tables: U8Array, floors: U8Array, shift: int) -> U8Array:
     """Per table (k, BINS, BINS): the foreground pixels (h, w) ANDed with their (Cr, Cb) bin's
-    entry, (k, h, w); a value's bin is ``value >> shift`` (BINS = 256 >> shift)."""
+    entry, and with their luminance being at least the table's floor (k,), (k, h, w); a value's
+    bin is ``value >> shift`` (BINS = 256 >> shift)."""
     h, w = foreground.shape
     k = tables.shape[0]
     out = np.zeros((k, h, w), dtype=np.uint8)
@@ -153,10 +169,12 @@ def _keep_lookup(ycc: U8Array, foreground: U8Array, tables: U8Array, shift: int)
             f = foreground[r, c]
             if f == 0:
                 continue
+            y = ycc[r, c, 0]
             i = ycc[r, c, 1] >> shift
             j = ycc[r, c, 2] >> shift
             for t in range(k):
-                out[t, r, c] = f & tables[t, i, j]
+                if y >= floors[t]:
+                    out[t, r, c] = f & tables[t, i, j]
     return out
 
 

@@ -1,0 +1,56 @@
+"""A sleeve's shaded rim is not the bare forearm's colour (``ColourOptions.dark_floor``)."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
+from armtrack.errors import UserError
+from armtrack.synth.sequence import SynthOptions, make_sequence
+from armtrack.tracking.tracker import Tracker, TrackerOptions
+from armtrack.vision.colour import ColourOptions
+
+
+def test_a_sleeves_shaded_rim_does_not_pass_for_the_forearm() -> None:
+    """Reach seed 16 in a drawn look (a purple shirt before a grey-blue wall, the light to the
+    person's left), at the paper's pace: from frame 100 the forearm points at the camera, its
+    hand before the shirt. The sleeve's shaded outer side and the shirt's shaded folds are so
+    dark that their chrominance is near grey, which the shirt never showed where lit: a rare
+    colour, which the forearm's mask kept, and the forearm's search ran up the sleeve."""
+    seq = make_sequence(SynthOptions(motion="reach", seed=16, look=17, seconds=4.0, speed=1 / 3))
+    frames = [seq.render(i) for i in range(136)]
+    row = {int(f): i for i, f in enumerate(seq.truth.frame)}
+
+    def worst(floor: float | None) -> float:
+        tracker = Tracker(seq.setup, replace(TrackerOptions(), colour=ColourOptions(dark_floor=floor)))
+        errors = []
+        for i, frame in enumerate(frames):
+            r = tracker.process(frame, i / 30.0, i)
+            if i >= seq.setup.background_frames:
+                assert r.hand_world is not None
+                errors.append(float(np.linalg.norm(r.hand_world - seq.truth.hand[row[i]])))
+        return max(errors)
+
+    # measured: 8 cm at worst with the floor; without it 82 cm, 15 cm from frame 115 on
+    assert worst(0.5) < 0.10
+    assert worst(None) > 0.3
+
+
+def test_dark_floor_sets_the_fraction_and_zero_is_none() -> None:
+    parser = argparse.ArgumentParser()
+    add_tracker_arguments(parser)
+
+    def floor(*argv: str) -> float | None:
+        colour = tracker_options_from_args(parser.parse_args(list(argv))).colour
+        assert colour is not None
+        return colour.dark_floor
+
+    assert floor() == 0.5
+    assert floor("--dark-floor", "0.3") == 0.3
+    assert floor("--dark-floor", "0") is None
+    with pytest.raises(UserError, match="--dark-floor"):
+        floor("--dark-floor", "1.5")
