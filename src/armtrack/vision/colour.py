@@ -6,10 +6,11 @@ start pose armtrack learns, for each limb, a histogram of its pixels' chrominanc
 one of the rest of the foreground. A limb's mask keeps the foreground pixels whose colour is
 not clearly the rest's: a bare forearm in front of a shirt stands out; a sleeve of the shirt's
 own colour stays as the paper had it (flat, carrying no weight), never worse. Chrominance is
-used without luminance so that gain changes do not move a colour between bins. But shading
-scales a colour's chrominance (its offset from grey) with its luminance, so every colour in deep
-shade looks alike, near grey: a sleeve's shaded rim would pass for a rare colour, and so for
-the forearm's. A limb's mask therefore also leaves out pixels far darker than the limb's own were
+used without luminance, so that a colour a little brighter or darker (shading, the camera's
+gain) stays in or near its bins, which are smoothed over their neighbours. But shading scales a
+colour's chrominance (its offset from grey) with its luminance, so every colour in deep shade
+looks alike, near grey: a sleeve's shaded rim would pass for a rare colour, and so for the
+forearm's. A limb's mask therefore also leaves out pixels far darker than the limb's own were
 when it was learned.
 """
 
