@@ -96,7 +96,7 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--dark-floor",
         type=float,
-        default=_DEFAULT.colour.dark_floor if _DEFAULT.colour is not None else 0.0,
+        default=(_DEFAULT.colour.dark_floor or 0.0) if _DEFAULT.colour is not None else 0.0,
         metavar="F",
         help="a limb's colour mask leaves out pixels darker than F times the luminance below which 5%% "
         "of its own pixels lay when it was learned (in deep shade every colour looks grey; 0 = none)",
