@@ -338,11 +338,11 @@ def measure(
         options.edge_fit_tol,
         options.max_shift_sigma * level.sigma_px,
     )
-    hidden = geometry.covered.copy()
-    if hidden.any():
+    covered = hidden = geometry.covered
+    if covered.any():
         # hidden where the covering limb is seen: its mask at least half full over the point's
         # valid samples (one mask for both limbs, or the other limb's)
-        rows = hidden[idx] & valid
+        rows = covered[idx] & valid
         cover = value[rows]
         if other is not None:
             at, in_b = pts[rows], points_b[idx[rows]]
@@ -352,7 +352,7 @@ def measure(
         full = np.bincount(idx[rows], weights=cover, minlength=n) / np.maximum(
             np.bincount(idx[rows], minlength=n), 1
         )
-        hidden &= full >= 0.5
+        hidden = covered & (full >= 0.5)
     return Measurements(pts, residual, jac, d_bias, expected, value, informative, valid, idx, hidden)
 
 
