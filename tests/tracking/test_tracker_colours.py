@@ -1,4 +1,5 @@
-"""A sleeve's shaded rim is not the bare forearm's colour (``ColourOptions.dark_floor``)."""
+"""A sleeve's shaded rim is not the bare forearm's colour (``ColourOptions.dark_floor``); a
+shirt's shaded side keeps its chromaticity (``ColourOptions.chromaticity``)."""
 
 from __future__ import annotations
 
@@ -40,7 +41,32 @@ def test_a_sleeves_shaded_rim_does_not_pass_for_the_forearm() -> None:
     assert worst(None) > 0.3
 
 
-def test_dark_floor_sets_the_fraction_and_zero_is_none() -> None:
+def test_chromaticity_tells_a_dark_shirts_shade_from_dark_skin() -> None:
+    """Reach seed 6 in a drawn look: a dark olive shirt, dark skin, a dim light. From frame 109
+    the hand is before the shirt; by chrominance the shirt's shaded side (its offsets from grey
+    small, as all dark colours' are) passes for the forearm's colour and the track leaves the
+    arm; by chromaticity it is the shirt's own, removed from the forearm's mask."""
+    seq = make_sequence(SynthOptions(motion="reach", seed=6, look=7, seconds=6.0, speed=1 / 3))
+    frames = [seq.render(i) for i in range(186)]
+    row = {int(f): i for i, f in enumerate(seq.truth.frame)}
+
+    def worst(chromaticity: bool) -> float:
+        colour = ColourOptions(chromaticity=chromaticity)
+        tracker = Tracker(seq.setup, replace(TrackerOptions(), colour=colour))
+        errors = []
+        for i, frame in enumerate(frames):
+            r = tracker.process(frame, i / 30.0, i)
+            if i >= seq.setup.background_frames:
+                assert r.hand_world is not None
+                errors.append(float(np.linalg.norm(r.hand_world - seq.truth.hand[row[i]])))
+        return max(errors)
+
+    # measured: 10.6 cm at worst by chromaticity, 27 cm by chrominance (the default)
+    assert worst(True) < 0.15
+    assert worst(False) > 0.2
+
+
+def test_dark_floor_sets_the_fraction_and_zero_is_none_and_chromaticity_is_a_flag() -> None:
     parser = argparse.ArgumentParser()
     add_tracker_arguments(parser)
 
@@ -52,5 +78,9 @@ def test_dark_floor_sets_the_fraction_and_zero_is_none() -> None:
     assert floor() == 0.5
     assert floor("--dark-floor", "0.3") == 0.3
     assert floor("--dark-floor", "0") is None
+    colour = tracker_options_from_args(parser.parse_args(["--chromaticity"])).colour
+    assert colour is not None and colour.chromaticity
+    default = tracker_options_from_args(parser.parse_args([])).colour
+    assert default is not None and not default.chromaticity
     with pytest.raises(UserError, match="--dark-floor"):
         floor("--dark-floor", "1.5")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from armtrack.vision.colour import ColourOptions, learn_limb_colours, limb_mask
+from armtrack.vision.colour import ColourOptions, learn_limb_colours, limb_mask, skin_colours
 
 SKIN = np.array([120.0, 150.0, 210.0])  # BGR
 SHIRT = np.array([120.0, 40.0, 110.0])  # a purple
@@ -54,3 +54,48 @@ def test_a_dark_limb_keeps_its_own_shades() -> None:
     ycc = cv2.cvtColor(learned, cv2.COLOR_BGR2YCrCb)
     assert colours.min_luma < ycc[:, 44:, 0].min() / 1.5
     assert limb_mask(ycc, fg, colours)[:, 42:].all()
+
+
+def test_a_shirts_shaded_side_keeps_its_chromaticity() -> None:
+    """A dark olive shirt and dark skin, of the same luminance, told apart where lit; the shirt's
+    side in shade (0.6 of the light, still above the floor) has chrominance nearer grey, in bins
+    the lit shirt never showed, but the lit shirt's chromaticity."""
+    skin, shirt = np.array([40.0, 60.0, 100.0]), np.array([20.0, 75.0, 75.0])
+    rows = np.linspace(1.0, 0.8, 80)[:, None, None]
+
+    def frame(shirt_light: float) -> np.ndarray:
+        img = np.empty((80, 80, 3))
+        img[:, :40] = shirt * rows
+        img[:, :20] *= shirt_light
+        img[:, 40:] = skin * rows
+        return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+    fg = np.ones((80, 80), np.uint8)
+    limb = np.zeros((80, 80), np.uint8)
+    limb[:, 44:] = 1
+    ycc = cv2.cvtColor(frame(0.6), cv2.COLOR_BGR2YCrCb)
+    kept = {}
+    for chromaticity in (False, True):
+        (colours,) = learn_limb_colours(frame(1.0), fg, [limb], ColourOptions(chromaticity=chromaticity))
+        assert ycc[:, :20, 0].min() >= colours.min_luma  # the floor takes none of the shade
+        kept[chromaticity] = limb_mask(ycc, fg, colours)
+        # the lit shirt is the rest's colour, the limb its own, either way
+        assert not kept[chromaticity][:, 22:38].any() and kept[chromaticity][:, 42:].all()
+    # the shade's chrominance, never seen, passed for the limb's; its chromaticity does not
+    assert kept[False][:, 2:18].mean() > 0.9
+    assert not kept[True][:, 2:18].any()
+
+
+def test_the_generic_skin_table_keeps_skin_lit_and_shaded() -> None:
+    """Before anything is learned: skin of light and dark tones, lit and in shade, against a
+    grey, a blue and a green shirt, of chromaticity; of chrominance, light skin's shade falls out."""
+    tones = np.array([[170.0, 190.0, 240.0], [60.0, 90.0, 150.0]])  # BGR, light and dark skin
+    others = np.array([[128.0, 128.0, 128.0], [160.0, 80.0, 40.0], [60.0, 140.0, 60.0]])
+    light = np.array([1.0, 0.25])[:, None, None]
+    patches = np.clip(np.rint(np.concatenate([tones, others])[None] * light), 0, 255).astype(np.uint8)
+    img = np.repeat(np.repeat(patches, 10, axis=0), 10, axis=1)  # 10x10 patches
+    ycc = cv2.cvtColor(img, cv2.COLOR_BGR2YCrCb)
+    fg = np.ones(img.shape[:2], np.uint8)
+    kept = limb_mask(ycc, fg, skin_colours(chromaticity=True))
+    assert kept[:, :20].all() and not kept[:, 20:].any()
+    assert not limb_mask(ycc, fg, skin_colours())[10:, :10].any()  # light skin, by chrominance

@@ -10,22 +10,35 @@ import pytest
 
 from armtrack.vision import background
 from armtrack.vision.background import BackgroundOptions, build_model
-from armtrack.vision.colour import BINS, LimbColours, limb_masks
+from armtrack.vision.colour import BINS, CHROMA_SPAN, CHROMA_Y0, LimbColours, limb_masks
 
 
-def test_limb_masks_are_the_back_projection_anded_with_the_foreground_and_closed() -> None:
+@pytest.mark.parametrize("chromaticity", [False, True])
+def test_limb_masks_are_the_tables_lookup_anded_with_the_foreground_and_closed(chromaticity: bool) -> None:
+    """Of chrominance, OpenCV's back projection; of chromaticity, each pixel's chromaticity
+    computed in floating point and binned (the bins of values at the bins' edges drawn too)."""
     rng = np.random.default_rng(3)
     ycc = rng.integers(0, 256, (61, 47, 3), dtype=np.uint8)
     fg = (rng.random((61, 47)) < 0.7).astype(np.uint8)
     # a table that keeps every colour first, so that the removing ones' slots are not their
     # places; the removing ones with luminance floors of their own (none, and one)
     tables = [
-        LimbColours((rng.random((BINS, BINS)) < p).astype(np.float32), floor)
+        LimbColours((rng.random((BINS, BINS)) < p).astype(np.float32), floor, chromaticity)
         for p, floor in ((1.0, 90), (0.3, 0), (0.6, 70))
     ]
     got = limb_masks(ycc, fg, tables)
     for table, mask in zip(tables[1:], got[1:], strict=True):
-        keep = cv2.calcBackProject([ycc], [1, 2], table.keep, [0, 256, 0, 256], 1.0)
+        if chromaticity:
+            y = ycc[..., 0].astype(float) + CHROMA_Y0
+            i, j = (
+                np.clip(
+                    np.floor(((ycc[..., k] - 128.0) / y / CHROMA_SPAN + 1.0) * BINS / 2), 0, BINS - 1
+                ).astype(int)
+                for k in (1, 2)
+            )
+            keep = table.keep[i, j].astype(np.uint8)
+        else:
+            keep = cv2.calcBackProject([ycc], [1, 2], table.keep, [0, 256, 0, 256], 1.0)
         lit = (ycc[..., 0] >= table.min_luma).astype(np.uint8)
         want = cv2.morphologyEx(fg & keep & lit, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
         assert np.array_equal(mask, want)
@@ -33,6 +46,8 @@ def test_limb_masks_are_the_back_projection_anded_with_the_foreground_and_closed
     # a table that keeps every colour gives the foreground itself
     assert got[0] is fg
     assert not np.array_equal(got[1], got[2])
+    with pytest.raises(ValueError, match="at once"):
+        limb_masks(ycc, fg, [tables[1], LimbColours(tables[2].keep, 0, not chromaticity)])
 
 
 def _reference_shadows(

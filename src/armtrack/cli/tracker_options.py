@@ -102,6 +102,13 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         "of its own pixels lay when it was learned (in deep shade every colour looks grey; 0 = none)",
     )
     g.add_argument(
+        "--chromaticity",
+        action="store_true",
+        help="colour masks over chromaticity (chrominance over luminance), which shading leaves alone, "
+        "rather than chrominance: it gained in other clothes and light, lost in the built-in scene "
+        '(README, "Colour as chromaticity")',
+    )
+    g.add_argument(
         "--accel-density",
         type=float,
         default=_DEFAULT.dynamics.accel_density,
@@ -178,7 +185,11 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
         ),
         colour=None
         if _DEFAULT.colour is None
-        else replace(_DEFAULT.colour, dark_floor=args.dark_floor or None),
+        else replace(
+            _DEFAULT.colour,
+            dark_floor=args.dark_floor or None,
+            chromaticity=args.chromaticity or _DEFAULT.colour.chromaticity,
+        ),
         levels=levels,
         scale_to_image=not args.fixed_levels,
         station_width_std_px=args.limb_profile or None,

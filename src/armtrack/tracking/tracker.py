@@ -471,7 +471,7 @@ class Tracker:
             masks = limb_masks(fg.ycc, fg.mask, with_hand)
         elif opts.colour is not None:
             # nothing learned yet: look for a bare forearm and hand by the colour of skin
-            masks = [fg.mask, limb_mask(fg.ycc, fg.mask, skin_colours())]
+            masks = [fg.mask, limb_mask(fg.ycc, fg.mask, skin_colours(opts.colour.chromaticity))]
         else:
             masks = [fg.mask, fg.mask]
         found_masks = tuple(masks)

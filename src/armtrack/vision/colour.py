@@ -2,16 +2,23 @@
 
 The paper's mask marks the whole body as foreground, so a limb in front of the torso lies in a
 flat region and gives no measurement; the paper names colour segmentation as the remedy. At the
-start pose armtrack learns, for each limb, a histogram of its pixels' chrominance (Cr, Cb) and
-one of the rest of the foreground. A limb's mask keeps the foreground pixels whose colour is
-not clearly the rest's: a bare forearm in front of a shirt stands out; a sleeve of the shirt's
-own colour stays as the paper had it (flat, carrying no weight), never worse. Chrominance is
-used without luminance, so that a colour a little brighter or darker (shading, the camera's
-gain) stays in or near its bins, which are smoothed over their neighbours. But shading scales a
-colour's chrominance (its offset from grey) with its luminance, so every colour in deep shade
-looks alike, near grey: a sleeve's shaded rim would pass for a rare colour, and so for the
-forearm's. A limb's mask therefore also leaves out pixels far darker than the limb's own were
-when it was learned.
+start pose armtrack learns, for each limb, a histogram of its pixels' colours and one of the
+rest of the foreground. A limb's mask keeps the foreground pixels whose colour is not clearly
+the rest's: a bare forearm in front of a shirt stands out; a sleeve of the shirt's own colour
+stays as the paper had it (flat, carrying no weight), never worse.
+
+By default a colour is its chrominance (Cr, Cb) without luminance, so that a colour a little
+brighter or darker (the camera's gain, mild shading) stays in or near its bins, which are
+smoothed over their neighbours. Shading scales a colour's chrominance offsets from grey with its
+luminance, though, so a shaded side drifts toward grey and toward other colours' shades. Its
+chromaticity (the offsets divided by the luminance) stays the lit side's, before the camera's
+gamma and after it: ``ColourOptions.chromaticity`` (``--chromaticity``) makes the tables over
+chromaticity. It also drops what luminance tells of a colour (dark brown hair has skin's
+chromaticity), and measured it gained in other colours and light and lost in the one scene, so
+it is not the default. Deep shade leaves too little of a colour to tell either way: its offsets
+drown in the camera's noise, and a sleeve's shaded rim would pass for a rare colour, and so for
+the forearm's. A limb's mask therefore also leaves out pixels far darker than the limb's own
+were when it was learned.
 """
 
 from __future__ import annotations
@@ -29,10 +36,27 @@ U8Array = NDArray[np.uint8]
 F32Array = NDArray[np.float32]
 
 BINS = 32
-_RANGES = [0, 256, 0, 256]
-#: An 8-bit value's bin is ``value >> _SHIFT`` (BINS a power of two, as the lookup assumes).
-_SHIFT = 8 - (BINS.bit_length() - 1)
-assert 256 >> _SHIFT == BINS, "BINS must be a power of two up to 256"
+#: The chromaticity's bins span offsets of this share of the luminance either side of grey
+#: (skin's are about 0.1 to 0.3); more saturated colours, rarer, share the edge bins.
+CHROMA_SPAN = 0.5
+#: Added to the luminance that the offsets are divided by, so that the noise of dark pixels
+#: does not scatter their chromaticity over the whole table.
+CHROMA_Y0 = 16.0
+
+
+def _bin_table(chromaticity: bool) -> U8Array:
+    """(256, 256) uint8: the bin of a chrominance value (column) at a luminance (row)."""
+    y = np.arange(256, dtype=float)[:, None]
+    c = np.arange(256, dtype=float)[None, :]
+    if chromaticity:
+        ratio = (c - 128.0) / (y + CHROMA_Y0)
+        bins = np.floor((ratio / CHROMA_SPAN + 1.0) * (BINS / 2))
+    else:
+        bins = np.broadcast_to(np.floor(c * BINS / 256.0), (256, 256))
+    return np.clip(bins, 0, BINS - 1).astype(np.uint8)
+
+
+_BIN_TABLES = {space: _bin_table(space) for space in (False, True)}
 
 
 @dataclass(frozen=True)
@@ -51,22 +75,28 @@ class ColourOptions:
     dark_floor : float or None
         A limb's mask leaves out pixels darker than this fraction of the luminance below which
         5 % of the limb's own pixels lay when it was learned (None: no floor, as before).
+    chromaticity : bool
+        Colours are chromaticities (chrominance over luminance), which shading leaves alone;
+        False (the default): the chrominance itself.
     """
 
     ratio: float = 4.0
     min_share: float = 0.002
     smooth_bins: float = 1.0
     dark_floor: float | None = 0.5
+    chromaticity: bool = False
 
 
 @dataclass(frozen=True, eq=False)
 class LimbColours:
-    """A limb's keep-table over (Cr, Cb) bins: (BINS, BINS) float32 of 0 and 1; and the
-    luminance below which a pixel's chrominance cannot be the limb's (0: none), which applies
-    where the table removes a colour."""
+    """A limb's keep-table over colour bins, (BINS, BINS) float32 of 0 and 1, indexed by Cr's and
+    Cb's bins: of their chromaticity, or with ``chromaticity`` False of their values; and the
+    luminance below which a pixel's colour cannot be the limb's (0: none), which applies where
+    the table removes a colour."""
 
     keep: F32Array
     min_luma: int = 0
+    chromaticity: bool = False
 
     @cached_property
     def removes_anything(self) -> bool:
@@ -75,14 +105,28 @@ class LimbColours:
 
     @cached_property
     def table(self) -> U8Array:
-        """The keep-table as the back projection reads it: rounded to the nearest 8-bit value."""
+        """The keep-table as the lookup reads it: rounded to the nearest 8-bit value."""
         return np.clip(np.rint(self.keep), 0, 255).astype(np.uint8)
 
+    @property
+    def bins(self) -> U8Array:
+        """(256, 256) uint8: the table's bin of a chrominance value (column) at a luminance (row)."""
+        return _BIN_TABLES[self.chromaticity]
 
-def _histogram(ycc: U8Array, mask: U8Array, smooth: float) -> F32Array:
-    hist = cv2.calcHist([ycc], [1, 2], mask, [BINS, BINS], _RANGES)
+
+def colour_bins(ycc: U8Array, chromaticity: bool) -> tuple[U8Array, U8Array]:
+    """The Cr and Cb bins of each pixel of an (..., 3) YCrCb image."""
+    table = _BIN_TABLES[chromaticity]
+    y = ycc[..., 0]
+    return table[y, ycc[..., 1]], table[y, ycc[..., 2]]
+
+
+def _histogram(ycc: U8Array, mask: U8Array, smooth: float, chromaticity: bool) -> F32Array:
+    i, j = colour_bins(ycc[mask == 1], chromaticity)
+    flat = np.bincount(i.astype(np.intp) * BINS + j, minlength=BINS * BINS)
+    hist: F32Array = flat.reshape(BINS, BINS).astype(np.float32)
     if smooth > 0:
-        hist = cv2.GaussianBlur(hist, (0, 0), smooth, borderType=cv2.BORDER_CONSTANT)
+        hist = np.asarray(cv2.GaussianBlur(hist, (0, 0), smooth, borderType=cv2.BORDER_CONSTANT), np.float32)
     total = float(hist.sum())
     result: F32Array = (hist / total).astype(np.float32) if total > 0 else hist.astype(np.float32)
     return result
@@ -117,15 +161,15 @@ def learn_limb_colours(
         grown = cv2.dilate(any_limb.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
         rest = (fg & ~grown).astype(np.uint8)
         if limb.sum() < 20 or rest.sum() < 20:
-            out.append(LimbColours(np.ones((BINS, BINS), np.float32)))
+            out.append(LimbColours(np.ones((BINS, BINS), np.float32), chromaticity=opts.chromaticity))
             continue
-        p_limb = _histogram(ycc, limb, opts.smooth_bins)
-        p_rest = _histogram(ycc, rest, opts.smooth_bins)
+        p_limb = _histogram(ycc, limb, opts.smooth_bins, opts.chromaticity)
+        p_rest = _histogram(ycc, rest, opts.smooth_bins, opts.chromaticity)
         remove = (p_rest > opts.ratio * p_limb) & (p_rest > opts.min_share)
         floor = 0
         if opts.dark_floor is not None:
             floor = int(opts.dark_floor * float(np.percentile(ycc[..., 0][limb == 1], 5.0)))
-        out.append(LimbColours(np.where(remove, 0.0, 1.0).astype(np.float32), floor))
+        out.append(LimbColours(np.where(remove, 0.0, 1.0).astype(np.float32), floor, opts.chromaticity))
     return out
 
 
@@ -146,11 +190,14 @@ def limb_masks(ycc: U8Array, foreground: U8Array, colours: Sequence[LimbColours]
     out = [foreground] * len(colours)
     if not removing:
         return out
-    # OpenCV's back projection (calcBackProject over _RANGES) with a table of 0 and 1, ANDed
-    # with the foreground: the same pixels, with one pass over them for all the limbs
+    # each pixel's bins looked up in the tables of 0 and 1 and ANDed with the foreground, with
+    # one pass over the pixels for all the limbs (of chrominance bins, OpenCV's back projection)
+    bins = colours[removing[0]].bins
+    if any(colours[i].chromaticity != colours[removing[0]].chromaticity for i in removing):
+        raise ValueError("limb_masks: tables of chromaticity and of chrominance at once")
     tables = np.stack([colours[i].table for i in removing])
     floors = np.array([colours[i].min_luma for i in removing], dtype=np.uint8)
-    kept = _keep_lookup(ycc, foreground, tables, floors, _SHIFT)
+    kept = _keep_lookup(ycc, foreground, tables, floors, bins)
     for slot, i in enumerate(removing):
         # a closing fills the speckle where a limb's shaded side strays into the rest's colours
         out[i] = np.asarray(cv2.morphologyEx(kept[slot], cv2.MORPH_CLOSE, _CLOSE_KERNEL), dtype=np.uint8)
@@ -158,10 +205,12 @@ def limb_masks(ycc: U8Array, foreground: U8Array, colours: Sequence[LimbColours]
 
 
 @njit(cache=True, nogil=True)
-def _keep_lookup(ycc: U8Array, foreground: U8Array, tables: U8Array, floors: U8Array, shift: int) -> U8Array:
-    """Per table (k, BINS, BINS): the foreground pixels (h, w) ANDed with their (Cr, Cb) bin's
+def _keep_lookup(
+    ycc: U8Array, foreground: U8Array, tables: U8Array, floors: U8Array, bins: U8Array
+) -> U8Array:
+    """Per table (k, BINS, BINS): the foreground pixels (h, w) ANDed with their (Cr, Cb) bins'
     entry, and with their luminance being at least the table's floor (k,), (k, h, w); a value's
-    bin is ``value >> shift`` (BINS = 256 >> shift)."""
+    bin at a luminance is ``bins[luminance, value]``."""
     h, w = foreground.shape
     k = tables.shape[0]
     out = np.zeros((k, h, w), dtype=np.uint8)
@@ -171,8 +220,8 @@ def _keep_lookup(ycc: U8Array, foreground: U8Array, tables: U8Array, floors: U8A
             if f == 0:
                 continue
             y = ycc[r, c, 0]
-            i = ycc[r, c, 1] >> shift
-            j = ycc[r, c, 2] >> shift
+            i = bins[y, ycc[r, c, 1]]
+            j = bins[y, ycc[r, c, 2]]
             for t in range(k):
                 if y >= floors[t]:
                     out[t, r, c] = f & tables[t, i, j]
@@ -188,9 +237,17 @@ SKIN_CR = (133, 180)
 SKIN_CB = (77, 135)
 
 
-def skin_colours() -> LimbColours:
-    """A generic keep-table for a bare forearm and hand, for when no colours were learned yet."""
-    edges = np.arange(BINS) * (256 // BINS) + (256 // BINS) / 2.0  # bin centres
-    cr_ok = (edges >= SKIN_CR[0]) & (edges <= SKIN_CR[1])
-    cb_ok = (edges >= SKIN_CB[0]) & (edges <= SKIN_CB[1])
-    return LimbColours(np.outer(cr_ok, cb_ok).astype(np.float32))
+#: ... at this luminance, where the box is taken to hold for chromaticity (its colours shaded
+#: darker or lit brighter keep their chromaticity).
+SKIN_Y = 128
+
+
+def skin_colours(chromaticity: bool = False) -> LimbColours:
+    """A generic keep-table for a bare forearm and hand, for when no colours were learned yet:
+    the skin box's bins (of chromaticity, those of its chrominance at ``SKIN_Y``)."""
+    row = _BIN_TABLES[chromaticity][SKIN_Y if chromaticity else 0]
+    # each bin's centre: the middle of the values it holds (none: NaN, in no box)
+    with np.errstate(invalid="ignore"):
+        centre = np.bincount(row, np.arange(256.0), BINS) / np.bincount(row, minlength=BINS)
+    cr_ok, cb_ok = ((centre >= lo) & (centre <= hi) for lo, hi in (SKIN_CR, SKIN_CB))
+    return LimbColours(np.outer(cr_ok, cb_ok).astype(np.float32), chromaticity=chromaticity)
