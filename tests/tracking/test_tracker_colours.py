@@ -11,9 +11,22 @@ import pytest
 
 from armtrack.cli.tracker_options import add_tracker_arguments, tracker_options_from_args
 from armtrack.errors import UserError
-from armtrack.synth.sequence import SynthOptions, make_sequence
+from armtrack.synth.sequence import Sequence, SynthOptions, make_sequence
 from armtrack.tracking.tracker import Tracker, TrackerOptions
 from armtrack.vision.colour import ColourOptions
+
+
+def _worst_hand_error(seq: Sequence, frames: list[np.ndarray], colour: ColourOptions) -> float:
+    """The largest hand-tip error (metres) over the tracked frames of ``frames``, from the start."""
+    row = {int(f): i for i, f in enumerate(seq.truth.frame)}
+    tracker = Tracker(seq.setup, replace(TrackerOptions(), colour=colour))
+    errors = []
+    for i, frame in enumerate(frames):
+        r = tracker.process(frame, i / 30.0, i)
+        if i >= seq.setup.background_frames:
+            assert r.hand_world is not None
+            errors.append(float(np.linalg.norm(r.hand_world - seq.truth.hand[row[i]])))
+    return max(errors)
 
 
 def test_a_sleeves_shaded_rim_does_not_pass_for_the_forearm() -> None:
@@ -24,21 +37,9 @@ def test_a_sleeves_shaded_rim_does_not_pass_for_the_forearm() -> None:
     colour, which the forearm's mask kept, and the forearm's search ran up the sleeve."""
     seq = make_sequence(SynthOptions(motion="reach", seed=16, look=17, seconds=4.0, speed=1 / 3))
     frames = [seq.render(i) for i in range(136)]
-    row = {int(f): i for i, f in enumerate(seq.truth.frame)}
-
-    def worst(floor: float | None) -> float:
-        tracker = Tracker(seq.setup, replace(TrackerOptions(), colour=ColourOptions(dark_floor=floor)))
-        errors = []
-        for i, frame in enumerate(frames):
-            r = tracker.process(frame, i / 30.0, i)
-            if i >= seq.setup.background_frames:
-                assert r.hand_world is not None
-                errors.append(float(np.linalg.norm(r.hand_world - seq.truth.hand[row[i]])))
-        return max(errors)
-
     # measured: 8 cm at worst with the floor; without it 82 cm, 15 cm from frame 115 on
-    assert worst(0.5) < 0.10
-    assert worst(None) > 0.3
+    assert _worst_hand_error(seq, frames, ColourOptions(dark_floor=0.5)) < 0.10
+    assert _worst_hand_error(seq, frames, ColourOptions(dark_floor=None)) > 0.3
 
 
 def test_chromaticity_tells_a_dark_shirts_shade_from_dark_skin() -> None:
@@ -48,22 +49,9 @@ def test_chromaticity_tells_a_dark_shirts_shade_from_dark_skin() -> None:
     arm; by chromaticity it is the shirt's own, removed from the forearm's mask."""
     seq = make_sequence(SynthOptions(motion="reach", seed=6, look=7, seconds=6.0, speed=1 / 3))
     frames = [seq.render(i) for i in range(186)]
-    row = {int(f): i for i, f in enumerate(seq.truth.frame)}
-
-    def worst(chromaticity: bool) -> float:
-        colour = ColourOptions(chromaticity=chromaticity)
-        tracker = Tracker(seq.setup, replace(TrackerOptions(), colour=colour))
-        errors = []
-        for i, frame in enumerate(frames):
-            r = tracker.process(frame, i / 30.0, i)
-            if i >= seq.setup.background_frames:
-                assert r.hand_world is not None
-                errors.append(float(np.linalg.norm(r.hand_world - seq.truth.hand[row[i]])))
-        return max(errors)
-
     # measured: 10.6 cm at worst by chromaticity, 27 cm by chrominance (the default)
-    assert worst(True) < 0.15
-    assert worst(False) > 0.2
+    assert _worst_hand_error(seq, frames, ColourOptions(chromaticity=True)) < 0.15
+    assert _worst_hand_error(seq, frames, ColourOptions(chromaticity=False)) > 0.2
 
 
 def test_dark_floor_sets_the_fraction_and_zero_is_none_and_chromaticity_is_a_flag() -> None:
