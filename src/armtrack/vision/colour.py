@@ -244,8 +244,8 @@ SKIN_Y = 128
 
 def skin_colours(chromaticity: bool = False) -> LimbColours:
     """A generic keep-table for a bare forearm and hand, for when no colours were learned yet:
-    the skin box's bins (of chromaticity, those of its chrominance at ``SKIN_Y``)."""
-    row = _BIN_TABLES[chromaticity][SKIN_Y if chromaticity else 0]
+    the bins of the skin box's chrominance at ``SKIN_Y`` (by chrominance, at any luminance)."""
+    row = _BIN_TABLES[chromaticity][SKIN_Y]
     # each bin's centre: the middle of the values it holds (none: NaN, in no box)
     with np.errstate(invalid="ignore"):
         centre = np.bincount(row, np.arange(256.0), BINS) / np.bincount(row, minlength=BINS)
