@@ -108,13 +108,8 @@ class LimbColours:
         """The keep-table as the lookup reads it: rounded to the nearest 8-bit value."""
         return np.clip(np.rint(self.keep), 0, 255).astype(np.uint8)
 
-    @property
-    def bins(self) -> U8Array:
-        """(256, 256) uint8: the table's bin of a chrominance value (column) at a luminance (row)."""
-        return _BIN_TABLES[self.chromaticity]
 
-
-def colour_bins(ycc: U8Array, chromaticity: bool) -> tuple[U8Array, U8Array]:
+def _colour_bins(ycc: U8Array, chromaticity: bool) -> tuple[U8Array, U8Array]:
     """The Cr and Cb bins of each pixel of an (..., 3) YCrCb image."""
     table = _BIN_TABLES[chromaticity]
     y = ycc[..., 0]
@@ -122,7 +117,7 @@ def colour_bins(ycc: U8Array, chromaticity: bool) -> tuple[U8Array, U8Array]:
 
 
 def _histogram(ycc: U8Array, mask: U8Array, smooth: float, chromaticity: bool) -> F32Array:
-    i, j = colour_bins(ycc[mask == 1], chromaticity)
+    i, j = _colour_bins(ycc[mask == 1], chromaticity)
     flat = np.bincount(i.astype(np.intp) * BINS + j, minlength=BINS * BINS)
     hist: F32Array = flat.reshape(BINS, BINS).astype(np.float32)
     if smooth > 0:
@@ -192,12 +187,12 @@ def limb_masks(ycc: U8Array, foreground: U8Array, colours: Sequence[LimbColours]
         return out
     # each pixel's bins looked up in the tables of 0 and 1 and ANDed with the foreground, with
     # one pass over the pixels for all the limbs (of chrominance bins, OpenCV's back projection)
-    bins = colours[removing[0]].bins
-    if any(colours[i].chromaticity != colours[removing[0]].chromaticity for i in removing):
+    chromaticity = colours[removing[0]].chromaticity
+    if any(colours[i].chromaticity != chromaticity for i in removing):
         raise ValueError("limb_masks: tables of chromaticity and of chrominance at once")
     tables = np.stack([colours[i].table for i in removing])
     floors = np.array([colours[i].min_luma for i in removing], dtype=np.uint8)
-    kept = _keep_lookup(ycc, foreground, tables, floors, bins)
+    kept = _keep_lookup(ycc, foreground, tables, floors, _BIN_TABLES[chromaticity])
     for slot, i in enumerate(removing):
         # a closing fills the speckle where a limb's shaded side strays into the rest's colours
         out[i] = np.asarray(cv2.morphologyEx(kept[slot], cv2.MORPH_CLOSE, _CLOSE_KERNEL), dtype=np.uint8)
