@@ -37,9 +37,10 @@ def test_a_sleeves_shaded_rim_does_not_pass_for_the_forearm() -> None:
     colour, which the forearm's mask kept, and the forearm's search ran up the sleeve."""
     seq = make_sequence(SynthOptions(motion="reach", seed=16, look=17, seconds=4.0, speed=1 / 3))
     frames = [seq.render(i) for i in range(136)]
-    # measured: 8 cm at worst with the floor; without it 82 cm, 15 cm from frame 115 on
-    assert _worst_hand_error(seq, frames, ColourOptions(dark_floor=0.5)) < 0.10
-    assert _worst_hand_error(seq, frames, ColourOptions(dark_floor=None)) > 0.3
+    # by chrominance (the default chooses chromaticity here: 15 cm at worst with the floor, 27
+    # without), measured: 9 cm at worst with the floor; without it 82 cm, 15 cm from frame 115 on
+    assert _worst_hand_error(seq, frames, ColourOptions(dark_floor=0.5, chromaticity=False)) < 0.10
+    assert _worst_hand_error(seq, frames, ColourOptions(dark_floor=None, chromaticity=False)) > 0.3
 
 
 def test_chromaticity_tells_a_dark_shirts_shade_from_dark_skin() -> None:
@@ -54,7 +55,20 @@ def test_chromaticity_tells_a_dark_shirts_shade_from_dark_skin() -> None:
     assert _worst_hand_error(seq, frames, ColourOptions(chromaticity=False)) > 0.2
 
 
-def test_dark_floor_sets_the_fraction_and_zero_is_none_and_chromaticity_is_a_flag() -> None:
+def test_the_tracker_takes_chromaticity_where_it_tells_the_arm_from_the_body_better() -> None:
+    """By default the colour space is chosen at the start pose, and the first tracked frame says
+    when it is chromaticity: in reach 6's drawn look (above) it is; in the built-in scene, whose
+    colours chrominance tells apart as well, it is not."""
+    for look, space in ((7, True), (0, False)):
+        seq = make_sequence(SynthOptions(motion="reach", seed=6, look=look, seconds=2.0, speed=1 / 3))
+        tracker = Tracker(seq.setup)
+        n = seq.setup.background_frames + 1
+        reasons = [tracker.process(seq.render(i), i / 30.0, i).reason for i in range(n)]
+        said = ["over chromaticity" in r for r in reasons]
+        assert said == [False] * (n - 1) + [space]
+
+
+def test_dark_floor_sets_the_fraction_and_zero_is_none_and_the_colour_space_is_a_choice() -> None:
     parser = argparse.ArgumentParser()
     add_tracker_arguments(parser)
 
@@ -66,9 +80,12 @@ def test_dark_floor_sets_the_fraction_and_zero_is_none_and_chromaticity_is_a_fla
     assert floor() == 0.5
     assert floor("--dark-floor", "0.3") == 0.3
     assert floor("--dark-floor", "0") is None
-    colour = tracker_options_from_args(parser.parse_args(["--chromaticity"])).colour
-    assert colour is not None and colour.chromaticity
-    default = tracker_options_from_args(parser.parse_args([])).colour
-    assert default is not None and not default.chromaticity
+    for argv, space in (
+        ([], None),
+        (["--colour-space", "chromaticity"], True),
+        (["--colour-space", "chrominance"], False),
+    ):
+        colour = tracker_options_from_args(parser.parse_args(argv)).colour
+        assert colour is not None and colour.chromaticity is space
     with pytest.raises(UserError, match="--dark-floor"):
         floor("--dark-floor", "1.5")

@@ -99,3 +99,32 @@ def test_the_generic_skin_table_keeps_skin_lit_and_shaded() -> None:
     kept = limb_mask(ycc, fg, skin_colours(chromaticity=True))
     assert kept[:, :20].all() and not kept[:, 20:].any()
     assert not limb_mask(ycc, fg, skin_colours())[10:, :10].any()  # light skin, by chrominance
+
+
+def test_the_colour_space_is_chromaticity_where_it_tells_the_limb_from_the_rest_better() -> None:
+    """By default (``chromaticity`` None) both spaces' tables are learned, and chromaticity's are
+    taken only where they tell the limb from the rest clearly better on the frame they are
+    learned from: a dark olive shirt beside dark skin, whose chrominances are both near grey,
+    but not the same two lit, which either space tells apart."""
+    skin, shirt = np.array([40.0, 60.0, 100.0]), np.array([20.0, 75.0, 75.0])
+    rows = np.linspace(1.0, 0.8, 80)[:, None, None]
+    fg = np.ones((80, 80), np.uint8)
+    limb = np.zeros((80, 80), np.uint8)
+    limb[:, 44:] = 1
+    for light, space in ((1.0, False), (0.5, True)):
+        img = np.empty((80, 80, 3))
+        img[:, :40] = shirt * rows * light
+        img[:, 40:] = skin * rows * light
+        img = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+        ycc = cv2.cvtColor(img, cv2.COLOR_BGR2YCrCb)
+        kept = {}
+        for fixed in (False, True):
+            (colours,) = learn_limb_colours(img, fg, [limb], ColourOptions(chromaticity=fixed))
+            kept[fixed] = limb_mask(ycc, fg, colours)
+            assert kept[fixed][:, 44:].all()
+        (chosen,) = learn_limb_colours(img, fg, [limb])
+        assert chosen.chromaticity is space
+        assert not limb_mask(ycc, fg, chosen)[:, :36].any()
+        # in the dim light chrominance keeps the shirt; lit, both spaces leave it out
+        assert kept[False][:, :36].all() if space else not kept[False][:, :36].any()
+        assert not kept[True][:, :36].any()

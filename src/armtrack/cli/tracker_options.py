@@ -10,6 +10,8 @@ from armtrack.errors import UserError
 from armtrack.tracking.tracker import TrackerOptions
 
 _DEFAULT = TrackerOptions()
+#: ``--colour-space``'s choices as ``ColourOptions.chromaticity``
+_COLOUR_SPACES = {"auto": None, "chrominance": False, "chromaticity": True}
 #: ``--shadows auto``: the share of the arm the shadow test may take for shadow at the start pose
 #: before it is turned off (``TrackerOptions.shadow_arm_share``).
 AUTO_SHADOW_ARM_SHARE = 0.2
@@ -102,11 +104,12 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         "of its own pixels lay when it was learned (in deep shade every colour looks grey; 0 = none)",
     )
     g.add_argument(
-        "--chromaticity",
-        action="store_true",
-        help="colour masks over chromaticity (chrominance over luminance), which shading leaves alone, "
-        "rather than chrominance: it gained in other clothes and light, lost in the built-in scene "
-        '(README, "Colour as chromaticity")',
+        "--colour-space",
+        choices=sorted(_COLOUR_SPACES),
+        default="auto",
+        help="the colour masks' colours: chromaticity (chrominance over luminance, which shading leaves "
+        "alone), chrominance, or auto (the default): chromaticity where it tells the arm from the rest "
+        'of the body clearly better at the start (README, "Colour as chromaticity")',
     )
     g.add_argument(
         "--accel-density",
@@ -188,7 +191,7 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
         else replace(
             _DEFAULT.colour,
             dark_floor=args.dark_floor or None,
-            chromaticity=args.chromaticity or _DEFAULT.colour.chromaticity,
+            chromaticity=_COLOUR_SPACES[args.colour_space],
         ),
         levels=levels,
         scale_to_image=not args.fixed_levels,

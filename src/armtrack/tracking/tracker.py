@@ -471,7 +471,7 @@ class Tracker:
             masks = limb_masks(fg.ycc, fg.mask, with_hand)
         elif opts.colour is not None:
             # nothing learned yet: look for a bare forearm and hand by the colour of skin
-            masks = [fg.mask, limb_mask(fg.ycc, fg.mask, skin_colours(opts.colour.chromaticity))]
+            masks = [fg.mask, limb_mask(fg.ycc, fg.mask, skin_colours(opts.colour.chromaticity is True))]
         else:
             masks = [fg.mask, fg.mask]
         found_masks = tuple(masks)
@@ -574,8 +574,15 @@ class Tracker:
         fg_full = classify(self.background, frame_bgr)
         fg = fg_full.mask
         arm = filled[0] | filled[1]
-        upper, fore = learn_limb_colours(frame_bgr, fg, masks, self.options.colour)
-        self._learn_hand(frame_bgr, fg_full, joints)
+        colour = self.options.colour
+        upper, fore = learn_limb_colours(frame_bgr, fg, masks, colour)
+        if colour.chromaticity is None and upper.chromaticity:
+            self.notes.append(
+                "the colour masks are over chromaticity: they tell the arm from the rest of the body "
+                "better than over chrominance here"
+            )
+        # the hand's colours are looked up with the limbs', in their space
+        self._learn_hand(frame_bgr, fg_full, joints, replace(colour, chromaticity=upper.chromaticity))
         # without both limbs' outlines, the rest of the foreground is not known to be body
         if self.options.body_mask and all(p is not None for p in polygons):
             k = 2 * max(self.options.body_margin_px, 0) + 1
@@ -606,13 +613,15 @@ class Tracker:
                 f"the shadow test is off: it took {self.shadow_share:.0%} of the arm for shadow"
             )
 
-    def _learn_hand(self, frame_bgr: NDArray[np.uint8], fg: Foreground, joints: JointPositions) -> None:
+    def _learn_hand(
+        self, frame_bgr: NDArray[np.uint8], fg: Foreground, joints: JointPositions, colour: ColourOptions
+    ) -> None:
         """The hand's own colours, where the forearm at ``joints`` is sleeved: kept only where
         fewer than ``hand_colours_below`` of the forearm's pixels (short of the wrist) have them."""
         self._hand = None
         self._hand_body = None
         below = self.options.hand_colours_below
-        if below is None or self.options.colour is None:
+        if below is None:
             return
         shape = self.setup.arm
         r_w = shape.forearm_diameter[1] / 2.0
@@ -631,7 +640,7 @@ class Tracker:
         if int(fore_only.sum()) < 20 or int(hand.sum()) < 20:
             return
         # the hand against the rest of the foreground, the sleeve included
-        (colours,) = learn_limb_colours(frame_bgr, fg.mask, [hand], self.options.colour)
+        (colours,) = learn_limb_colours(frame_bgr, fg.mask, [hand], colour)
         kept = limb_mask(fg.ycc, fore_only, colours)
         if colours.removes_anything and float(kept.sum()) < below * float(fore_only.sum()):
             self._hand = colours

@@ -7,15 +7,16 @@ rest of the foreground. A limb's mask keeps the foreground pixels whose colour i
 the rest's: a bare forearm in front of a shirt stands out; a sleeve of the shirt's own colour
 stays as the paper had it (flat, carrying no weight), never worse.
 
-By default a colour is its chrominance (Cr, Cb) without luminance, so that a colour a little
-brighter or darker (the camera's gain, mild shading) stays in or near its bins, which are
-smoothed over their neighbours. Shading scales a colour's chrominance offsets from grey with its
-luminance, though, so a shaded side drifts toward grey and toward other colours' shades. Its
-chromaticity (the offsets divided by the luminance) stays the lit side's, before the camera's
-gamma and after it: ``ColourOptions.chromaticity`` (``--chromaticity``) makes the tables over
-chromaticity. It also drops what luminance tells of a colour (dark brown hair has skin's
-chromaticity), and measured it gained in other colours and light and lost in the one scene, so
-it is not the default. Deep shade leaves too little of a colour to tell either way: its offsets
+A colour can be its chrominance (Cr, Cb) without luminance, so that a colour a little brighter
+or darker (the camera's gain, mild shading) stays in or near its bins, which are smoothed over
+their neighbours. Shading scales a colour's chrominance offsets from grey with its luminance,
+though, so a shaded side drifts toward grey and toward other colours' shades, each shade rare
+enough to pass for the limb's. Its chromaticity (the offsets divided by the luminance) stays the
+lit side's, before the camera's gamma and after it; but it drops what luminance tells of a
+colour (dark brown hair has skin's chromaticity). So both tables are learned, and chromaticity's
+are taken where they tell the limbs from the rest of the foreground clearly better than
+chrominance's on the frame they are learned from (``ColourOptions.chromaticity`` None, the
+default; True or False fixes the space). Deep shade leaves too little of a colour to tell either way: its offsets
 drown in the camera's noise, and a sleeve's shaded rim would pass for a rare colour, and so for
 the forearm's. A limb's mask therefore also leaves out pixels far darker than the limb's own
 were when it was learned.
@@ -75,16 +76,22 @@ class ColourOptions:
     dark_floor : float or None
         A limb's mask leaves out pixels darker than this fraction of the luminance below which
         5 % of the limb's own pixels lay when it was learned (None: no floor, as before).
-    chromaticity : bool
-        Colours are chromaticities (chrominance over luminance), which shading leaves alone;
-        False (the default): the chrominance itself.
+    chromaticity : bool or None
+        Colours are chromaticities (chrominance over luminance), which shading leaves alone; False:
+        the chrominance itself; None (the default): chromaticity where its tables tell the limbs
+        from the rest of the foreground better than chrominance's by at least ``space_margin``,
+        on the frame they are learned from: the share of a limb's own pixels its table keeps
+        less the share of the rest's, averaged over the limbs.
+    space_margin : float
+        See ``chromaticity``.
     """
 
     ratio: float = 4.0
     min_share: float = 0.002
     smooth_bins: float = 1.0
     dark_floor: float | None = 0.5
-    chromaticity: bool = False
+    chromaticity: bool | None = None
+    space_margin: float = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,6 +149,11 @@ def learn_limb_colours(
         The frame's foreground mask.
     limb_masks : list of (H, W) uint8 arrays of 0/1
         Where each limb is (the model's silhouette at a known pose, shrunk a little).
+
+    Returns
+    -------
+    list of LimbColours
+        One per limb, all in one colour space (``options.chromaticity``, or chosen as it says).
     """
     opts = options or ColourOptions()
     ycc = np.asarray(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2YCrCb), dtype=np.uint8)
@@ -149,23 +161,54 @@ def learn_limb_colours(
     any_limb = np.zeros_like(fg)
     for m in limb_masks:
         any_limb |= m.astype(bool)
+    # the rest: foreground that is not any limb, within a margin
+    grown = cv2.dilate(any_limb.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+    rest = (fg & ~grown).astype(np.uint8)
+    limbs = [(m.astype(bool) & fg).astype(np.uint8) for m in limb_masks]
+    if opts.chromaticity is not None:
+        return _limb_tables(ycc, limbs, rest, opts, opts.chromaticity)
+    by_value = _limb_tables(ycc, limbs, rest, opts, False)
+    by_ratio = _limb_tables(ycc, limbs, rest, opts, True)
+    gain = _separation(ycc, limbs, rest, by_ratio) - _separation(ycc, limbs, rest, by_value)
+    return by_ratio if gain >= opts.space_margin else by_value
+
+
+def _limb_tables(
+    ycc: U8Array, limbs: list[U8Array], rest: U8Array, opts: ColourOptions, chromaticity: bool
+) -> list[LimbColours]:
+    """Each limb's table (its pixels ``limbs``) against ``rest``, in one colour space."""
     out = []
-    for m in limb_masks:
-        limb = (m.astype(bool) & fg).astype(np.uint8)
-        # the rest: foreground that is not this limb (nor, within a margin, any limb)
-        grown = cv2.dilate(any_limb.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
-        rest = (fg & ~grown).astype(np.uint8)
+    p_rest = _histogram(ycc, rest, opts.smooth_bins, chromaticity)
+    for limb in limbs:
         if limb.sum() < 20 or rest.sum() < 20:
-            out.append(LimbColours(np.ones((BINS, BINS), np.float32), chromaticity=opts.chromaticity))
+            out.append(LimbColours(np.ones((BINS, BINS), np.float32), chromaticity=chromaticity))
             continue
-        p_limb = _histogram(ycc, limb, opts.smooth_bins, opts.chromaticity)
-        p_rest = _histogram(ycc, rest, opts.smooth_bins, opts.chromaticity)
+        p_limb = _histogram(ycc, limb, opts.smooth_bins, chromaticity)
         remove = (p_rest > opts.ratio * p_limb) & (p_rest > opts.min_share)
         floor = 0
         if opts.dark_floor is not None:
             floor = int(opts.dark_floor * float(np.percentile(ycc[..., 0][limb == 1], 5.0)))
-        out.append(LimbColours(np.where(remove, 0.0, 1.0).astype(np.float32), floor, opts.chromaticity))
+        out.append(LimbColours(np.where(remove, 0.0, 1.0).astype(np.float32), floor, chromaticity))
     return out
+
+
+def _separation(ycc: U8Array, limbs: list[U8Array], rest: U8Array, colours: list[LimbColours]) -> float:
+    """How well the tables tell their limbs from the rest: the share of each limb's own pixels
+    that its table keeps less the share of the rest's, averaged over the limbs."""
+    space = colours[0].chromaticity
+
+    def pixels(where: U8Array) -> tuple[U8Array, U8Array, U8Array]:
+        ycc_in = ycc[where == 1]
+        return (ycc_in[:, 0], *_colour_bins(ycc_in, space))
+
+    def kept(at: tuple[U8Array, U8Array, U8Array], table: LimbColours) -> float:
+        y, i, j = at
+        return float(np.mean((table.keep[i, j] > 0) & (y >= table.min_luma))) if len(y) else 1.0
+
+    at_rest = pixels(rest)
+    return float(
+        np.mean([kept(pixels(m), c) - kept(at_rest, c) for m, c in zip(limbs, colours, strict=True)])
+    )
 
 
 def limb_mask(ycc: U8Array, foreground: U8Array, colours: LimbColours) -> U8Array:
