@@ -109,7 +109,8 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
         default="auto",
         help="the colour masks' colours: chromaticity (chrominance over luminance, which shading leaves "
         "alone), chrominance, or auto (the default): chromaticity where it tells the arm from the rest "
-        'of the body clearly better at the start (README, "Colour as chromaticity")',
+        "of the body clearly better at the start (docs/investigations.md, "
+        '"The colour space, chosen at the start")',
     )
     g.add_argument(
         "--accel-density",

@@ -66,7 +66,7 @@ class MeasurementOptions:
     #: is at least half full there) are not judged when the tracker asks how much of the
     #: contour agrees with the image; their samples enter the update as before. Off by default:
     #: it mends a forearm before the upper arm taken for a wrong pose, but over whole
-    #: sequences it measured no better (README, "A limb the other hides").
+    #: sequences it measured no better (docs/investigations.md, "A limb the other hides").
     hidden_points: bool = False
 
     @property

@@ -141,7 +141,7 @@ class TrackerOptions:
     #: larger image sees the arm as the default camera does; none is finer than the paper's
     #: 1.66 px (False: ``levels`` as given, whatever the image). The other sizes in pixels
     #: (``body_margin_px``, ``search_sigma_px``, ``converged_px``) stay as given: scaled too, they
-    #: gained at 2 m and lost in 1280x720 images (README, "The arm's size in the image").
+    #: gained at 2 m and lost in 1280x720 images (docs/investigations.md, "The arm's size in the image").
     scale_to_image: bool = True
     robust_scale: float = 2.5
     #: Global search for the arm when there is no start pose, when the track is lost, and while

@@ -16,10 +16,10 @@ lit side's, before the camera's gamma and after it; but it drops what luminance 
 colour (dark brown hair has skin's chromaticity). So both tables are learned, and chromaticity's
 are taken where they tell the limbs from the rest of the foreground clearly better than
 chrominance's on the frame they are learned from (``ColourOptions.chromaticity`` None, the
-default; True or False fixes the space). Deep shade leaves too little of a colour to tell either way: its offsets
-drown in the camera's noise, and a sleeve's shaded rim would pass for a rare colour, and so for
-the forearm's. A limb's mask therefore also leaves out pixels far darker than the limb's own
-were when it was learned.
+default; True or False fixes the space). Deep shade leaves too little of a colour to tell either
+way: its offsets drown in the camera's noise, and a sleeve's shaded rim would pass for a rare
+colour, and so for the forearm's. A limb's mask therefore also leaves out pixels far darker than
+the limb's own were when it was learned.
 """
 
 from __future__ import annotations
