@@ -165,8 +165,8 @@ def learn_limb_colours(
     grown = cv2.dilate(any_limb.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
     rest = (fg & ~grown).astype(np.uint8)
     limbs = [(m.astype(bool) & fg).astype(np.uint8) for m in limb_masks]
-    if opts.chromaticity is not None:
-        return _limb_tables(ycc, limbs, rest, opts, opts.chromaticity)
+    if opts.chromaticity is not None or not limbs:
+        return _limb_tables(ycc, limbs, rest, opts, bool(opts.chromaticity))
     by_value = _limb_tables(ycc, limbs, rest, opts, False)
     by_ratio = _limb_tables(ycc, limbs, rest, opts, True)
     gain = _separation(ycc, limbs, rest, by_ratio) - _separation(ycc, limbs, rest, by_value)
