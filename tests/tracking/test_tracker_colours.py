@@ -50,7 +50,7 @@ def test_chromaticity_tells_a_dark_shirts_shade_from_dark_skin() -> None:
     arm; by chromaticity it is the shirt's own, removed from the forearm's mask."""
     seq = make_sequence(SynthOptions(motion="reach", seed=6, look=7, seconds=6.0, speed=1 / 3))
     frames = [seq.render(i) for i in range(186)]
-    # measured: 10.6 cm at worst by chromaticity, 27 cm by chrominance (the default)
+    # measured: 10.6 cm at worst by chromaticity, 27 cm by chrominance
     assert _worst_hand_error(seq, frames, ColourOptions(chromaticity=True)) < 0.15
     assert _worst_hand_error(seq, frames, ColourOptions(chromaticity=False)) > 0.2
 

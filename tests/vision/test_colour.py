@@ -5,7 +5,15 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from armtrack.vision.colour import ColourOptions, learn_limb_colours, limb_mask, skin_colours
+from armtrack.vision.colour import (
+    BINS,
+    ColourOptions,
+    LimbColours,
+    _separation,
+    learn_limb_colours,
+    limb_mask,
+    skin_colours,
+)
 
 SKIN = np.array([120.0, 150.0, 210.0])  # BGR
 SHIRT = np.array([120.0, 40.0, 110.0])  # a purple
@@ -31,8 +39,9 @@ def test_a_shirts_deep_shade_is_not_taken_for_a_rare_colour_of_the_limb() -> Non
     test = _frame(0.2)
     ycc = cv2.cvtColor(test, cv2.COLOR_BGR2YCrCb)
     assert ycc[:, :20, 0].max() < 20 and ycc[:, 40:, 0].min() > 90
-    (with_floor,) = learn_limb_colours(learned, fg, [limb])
-    (without,) = learn_limb_colours(learned, fg, [limb], ColourOptions(dark_floor=None))
+    # by chrominance, where the rim's shrunken offsets are what the floor is for
+    (with_floor,) = learn_limb_colours(learned, fg, [limb], ColourOptions(chromaticity=False))
+    (without,) = learn_limb_colours(learned, fg, [limb], ColourOptions(dark_floor=None, chromaticity=False))
     assert without.min_luma == 0 and 40 < with_floor.min_luma < 60
     kept, kept_before = limb_mask(ycc, fg, with_floor), limb_mask(ycc, fg, without)
     # the lit shirt is the rest's colour either way, the limb its own
@@ -128,3 +137,21 @@ def test_the_colour_space_is_chromaticity_where_it_tells_the_limb_from_the_rest_
         # in the dim light chrominance keeps the shirt; lit, both spaces leave it out
         assert kept[False][:, :36].all() if space else not kept[False][:, :36].any()
         assert not kept[True][:, :36].any()
+
+
+def test_the_separation_scores_the_masks_as_limb_masks_makes_them() -> None:
+    """A table that removes no colour keeps the whole foreground, its floor unused (as
+    ``limb_masks`` has it), so it tells the limb from nothing; one that removes the rest's colour
+    tells them apart fully, and only the limbs judged count."""
+    img = np.full((20, 20, 3), 200, np.uint8)
+    img[:, :10] = 40  # the rest, dark
+    ycc = cv2.cvtColor(img, cv2.COLOR_BGR2YCrCb)
+    limb, rest = np.zeros((20, 20), np.uint8), np.zeros((20, 20), np.uint8)
+    limb[:, 12:], rest[:, :8] = 1, 1
+    keeps_all = LimbColours(np.ones((BINS, BINS), np.float32), min_luma=100)
+    removes = np.ones((BINS, BINS), np.float32)
+    removes[0, 0] = 0.0  # a colour seen nowhere here: only the floor leaves out the rest
+    floored = LimbColours(removes, min_luma=100)
+    assert _separation(ycc, [limb], rest, [keeps_all], [0]) == 0.0
+    assert _separation(ycc, [limb], rest, [floored], [0]) == 1.0
+    assert _separation(ycc, [limb, limb], rest, [floored, keeps_all], [0]) == 1.0

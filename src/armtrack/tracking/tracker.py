@@ -470,7 +470,8 @@ class Tracker:
             with_hand = list(colours) if self._hand is None else [*colours, self._hand]
             masks = limb_masks(fg.ycc, fg.mask, with_hand)
         elif opts.colour is not None:
-            # nothing learned yet: look for a bare forearm and hand by the colour of skin
+            # nothing learned yet: look for a bare forearm and hand by the colour of skin (by
+            # chrominance unless chromaticity is asked for: nothing is known of the scene yet)
             masks = [fg.mask, limb_mask(fg.ycc, fg.mask, skin_colours(opts.colour.chromaticity is True))]
         else:
             masks = [fg.mask, fg.mask]
@@ -617,7 +618,9 @@ class Tracker:
         self, frame_bgr: NDArray[np.uint8], fg: Foreground, joints: JointPositions, colour: ColourOptions
     ) -> None:
         """The hand's own colours, where the forearm at ``joints`` is sleeved: kept only where
-        fewer than ``hand_colours_below`` of the forearm's pixels (short of the wrist) have them."""
+        fewer than ``hand_colours_below`` of the forearm's pixels (short of the wrist) have them.
+        ``colour``: the colour options with the limbs' colour space, as the hand's table is looked
+        up with theirs."""
         self._hand = None
         self._hand_body = None
         below = self.options.hand_colours_below

@@ -134,6 +134,10 @@ def _histogram(ycc: U8Array, mask: U8Array, smooth: float, chromaticity: bool) -
     return result
 
 
+#: A limb (or the rest of the foreground) of fewer pixels has no table learned: it keeps every colour.
+_MIN_PIXELS = 20
+
+
 def learn_limb_colours(
     frame_bgr: U8Array,
     foreground: U8Array,
@@ -169,7 +173,13 @@ def learn_limb_colours(
         return _limb_tables(ycc, limbs, rest, opts, bool(opts.chromaticity))
     by_value = _limb_tables(ycc, limbs, rest, opts, False)
     by_ratio = _limb_tables(ycc, limbs, rest, opts, True)
-    gain = _separation(ycc, limbs, rest, by_ratio) - _separation(ycc, limbs, rest, by_value)
+    # judged over the limbs whose tables were learned (a limb of too few pixels keeps everything)
+    judged = (
+        [k for k, limb in enumerate(limbs) if limb.sum() >= _MIN_PIXELS] if rest.sum() >= _MIN_PIXELS else []
+    )
+    if not judged:
+        return by_value
+    gain = _separation(ycc, limbs, rest, by_ratio, judged) - _separation(ycc, limbs, rest, by_value, judged)
     return by_ratio if gain >= opts.space_margin else by_value
 
 
@@ -180,7 +190,7 @@ def _limb_tables(
     out = []
     p_rest = _histogram(ycc, rest, opts.smooth_bins, chromaticity)
     for limb in limbs:
-        if limb.sum() < 20 or rest.sum() < 20:
+        if limb.sum() < _MIN_PIXELS or rest.sum() < _MIN_PIXELS:
             out.append(LimbColours(np.ones((BINS, BINS), np.float32), chromaticity=chromaticity))
             continue
         p_limb = _histogram(ycc, limb, opts.smooth_bins, chromaticity)
@@ -192,9 +202,11 @@ def _limb_tables(
     return out
 
 
-def _separation(ycc: U8Array, limbs: list[U8Array], rest: U8Array, colours: list[LimbColours]) -> float:
+def _separation(
+    ycc: U8Array, limbs: list[U8Array], rest: U8Array, colours: list[LimbColours], judged: list[int]
+) -> float:
     """How well the tables tell their limbs from the rest: the share of each limb's own pixels
-    that its table keeps less the share of the rest's, averaged over the limbs."""
+    that its mask keeps less the share of the rest's, averaged over the limbs ``judged``."""
     space = colours[0].chromaticity
 
     def pixels(where: U8Array) -> tuple[U8Array, U8Array, U8Array]:
@@ -203,12 +215,12 @@ def _separation(ycc: U8Array, limbs: list[U8Array], rest: U8Array, colours: list
 
     def kept(at: tuple[U8Array, U8Array, U8Array], table: LimbColours) -> float:
         y, i, j = at
-        return float(np.mean((table.keep[i, j] > 0) & (y >= table.min_luma))) if len(y) else 1.0
+        if not len(y) or not table.removes_anything:  # as limb_masks: the whole foreground
+            return 1.0
+        return float(np.mean((table.keep[i, j] > 0) & (y >= table.min_luma)))
 
     at_rest = pixels(rest)
-    return float(
-        np.mean([kept(pixels(m), c) - kept(at_rest, c) for m, c in zip(limbs, colours, strict=True)])
-    )
+    return float(np.mean([kept(pixels(limbs[k]), colours[k]) - kept(at_rest, colours[k]) for k in judged]))
 
 
 def limb_mask(ycc: U8Array, foreground: U8Array, colours: LimbColours) -> U8Array:
