@@ -132,13 +132,25 @@ def main() -> None:
     ap.add_argument("--only", default="", help="only sequences whose name contains this")
     ap.add_argument("--synth", action="append", default=[], help="a SynthOptions field, name=value")
     ap.add_argument("--json", default=None, help="write every score to this file")
+    ap.add_argument(
+        "--look-offset",
+        type=int,
+        default=None,
+        metavar="N",
+        help="each sequence in look N + its seed (looks no choice was tuned on: e.g. 41; --synth "
+        "look=-1 gives look seed + 1)",
+    )
     args = ap.parse_args()
     variants: list[Variant] = [("base", [])] + [parse_variant(v) for v in args.variant]
     if len({label for label, _ in variants}) != len(variants):
         raise SystemExit("variant labels must differ (and not be 'base')")
     extra = synth_fields(args.synth)
+
+    def look(kwargs: dict[str, Any]) -> dict[str, Any]:
+        return {} if args.look_offset is None else {"look": args.look_offset + kwargs["seed"]}
+
     jobs = [
-        (n, {**k, **extra}, args.speed, variants, args.window, args.step)
+        (n, {**k, **extra, **look(k)}, args.speed, variants, args.window, args.step)
         for n, k in sequences()
         if args.only in n
     ]
