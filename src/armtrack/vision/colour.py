@@ -206,21 +206,22 @@ def _separation(
     ycc: U8Array, limbs: list[U8Array], rest: U8Array, colours: list[LimbColours], judged: list[int]
 ) -> float:
     """How well the tables tell their limbs from the rest: the share of each limb's own pixels
-    that its mask keeps less the share of the rest's, averaged over the limbs ``judged``."""
-    space = colours[0].chromaticity
-
-    def pixels(where: U8Array) -> tuple[U8Array, U8Array, U8Array]:
-        ycc_in = ycc[where == 1]
-        return (ycc_in[:, 0], *_colour_bins(ycc_in, space))
-
-    def kept(at: tuple[U8Array, U8Array, U8Array], table: LimbColours) -> float:
-        y, i, j = at
-        if not len(y) or not table.removes_anything:  # as limb_masks: the whole foreground
-            return 1.0
-        return float(np.mean((table.keep[i, j] > 0) & (y >= table.min_luma)))
-
-    at_rest = pixels(rest)
-    return float(np.mean([kept(pixels(limbs[k]), colours[k]) - kept(at_rest, colours[k]) for k in judged]))
+    that its mask keeps less the share of the rest's, averaged over the limbs ``judged`` (each,
+    and the rest, of at least ``_MIN_PIXELS``). The masks are looked up as ``limb_masks`` does,
+    less its closing; a table that removes no colour keeps the whole foreground (0)."""
+    removing = [k for k in judged if colours[k].removes_anything]
+    if not removing:
+        return 0.0
+    where = rest.copy()
+    for k in removing:
+        where |= limbs[k]
+    tables = np.stack([colours[k].table for k in removing])
+    floors = np.array([colours[k].min_luma for k in removing], dtype=np.uint8)
+    kept = _keep_lookup(ycc, where, tables, floors, _BIN_TABLES[colours[removing[0]].chromaticity])
+    gains = dict.fromkeys(judged, 0.0)
+    for slot, k in enumerate(removing):
+        gains[k] = float(kept[slot][limbs[k] == 1].mean()) - float(kept[slot][rest == 1].mean())
+    return float(np.mean(list(gains.values())))
 
 
 def limb_mask(ycc: U8Array, foreground: U8Array, colours: LimbColours) -> U8Array:
