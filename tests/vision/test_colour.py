@@ -17,6 +17,9 @@ from armtrack.vision.colour import (
 
 SKIN = np.array([120.0, 150.0, 210.0])  # BGR
 SHIRT = np.array([120.0, 40.0, 110.0])  # a purple
+DARK_SKIN, OLIVE = np.array([40.0, 60.0, 100.0]), np.array([20.0, 75.0, 75.0])  # of one luminance
+#: light from full at the top row to 0.8 of it at the bottom
+ROWS = np.linspace(1.0, 0.8, 80)[:, None, None]
 
 
 def _frame(shade_left: float) -> np.ndarray:
@@ -69,14 +72,12 @@ def test_a_shirts_shaded_side_keeps_its_chromaticity() -> None:
     """A dark olive shirt and dark skin, of the same luminance, told apart where lit; the shirt's
     side in shade (0.6 of the light, still above the floor) has chrominance nearer grey, in bins
     the lit shirt never showed, but the lit shirt's chromaticity."""
-    skin, shirt = np.array([40.0, 60.0, 100.0]), np.array([20.0, 75.0, 75.0])
-    rows = np.linspace(1.0, 0.8, 80)[:, None, None]
 
     def frame(shirt_light: float) -> np.ndarray:
         img = np.empty((80, 80, 3))
-        img[:, :40] = shirt * rows
+        img[:, :40] = OLIVE * ROWS
         img[:, :20] *= shirt_light
-        img[:, 40:] = skin * rows
+        img[:, 40:] = DARK_SKIN * ROWS
         return np.clip(np.rint(img), 0, 255).astype(np.uint8)
 
     fg = np.ones((80, 80), np.uint8)
@@ -115,15 +116,13 @@ def test_the_colour_space_is_chromaticity_where_it_tells_the_limb_from_the_rest_
     taken only where they tell the limb from the rest clearly better on the frame they are
     learned from: a dark olive shirt beside dark skin, whose chrominances are both near grey,
     but not the same two lit, which either space tells apart."""
-    skin, shirt = np.array([40.0, 60.0, 100.0]), np.array([20.0, 75.0, 75.0])
-    rows = np.linspace(1.0, 0.8, 80)[:, None, None]
     fg = np.ones((80, 80), np.uint8)
     limb = np.zeros((80, 80), np.uint8)
     limb[:, 44:] = 1
     for light, space in ((1.0, False), (0.5, True)):
         img = np.empty((80, 80, 3))
-        img[:, :40] = shirt * rows * light
-        img[:, 40:] = skin * rows * light
+        img[:, :40] = OLIVE * ROWS * light
+        img[:, 40:] = DARK_SKIN * ROWS * light
         img = np.clip(np.rint(img), 0, 255).astype(np.uint8)
         ycc = cv2.cvtColor(img, cv2.COLOR_BGR2YCrCb)
         kept = {}
