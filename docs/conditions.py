@@ -47,6 +47,16 @@ CONDITIONS: list[tuple[str, dict[str, object], dict[str, object]]] = [
     ("long sleeves (the forearm in the shirt's colour)", {"sleeves": "long"}, {}),
     ("other looks (skin, clothes, walls and light drawn per sequence)", {"look": -1}, {}),
     ("JPEG quality 75 (twenty-first session)", {"jpeg_quality": 75}, {}),
+    (
+        "auto exposure 20 % brighter, white balance 6 % warmer, the person in view (thirtieth session)",
+        {"exposure_drift": 0.2, "white_balance_drift": 0.06},
+        {},
+    ),
+    (
+        "auto exposure 30 % darker, white balance 10 % cooler (thirtieth session)",
+        {"exposure_drift": -0.3, "white_balance_drift": -0.1},
+        {},
+    ),
     ("setup: upper arm and forearm each measured 2 cm long", {}, {"lengths_m": (0.02, 0.02, 0.0)}),
     ("setup: upper arm and forearm each measured 2 cm short", {}, {"lengths_m": (-0.02, -0.02, 0.0)}),
     ("setup: hand measured 2 cm long", {}, {"lengths_m": (0.0, 0.0, 0.02)}),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -268,3 +269,21 @@ def test_a_drawn_looks_ambient_light_has_its_own_colour_so_shadows_shift_in_chro
         assert shadow.sum() > 100
         ratio = np.median((a[shadow, 0] / a[shadow, 2]) / (b[shadow, 0] / b[shadow, 2]))
         assert ratio > 1.03 if shift else abs(ratio - 1.0) < 0.01
+
+
+def test_exposure_and_white_balance_drift_once_the_person_is_in_view() -> None:
+    small = dict(SMALL, seconds=3.0)
+    opts = SynthOptions(seed=7, flicker=0.0, noise=0.0, exposure_drift=0.2, white_balance_drift=0.06, **small)
+    seq = make_sequence(opts)
+    plain = make_sequence(replace(opts, exposure_drift=0.0, white_balance_drift=0.0))
+    n_bg = seq.n_background
+    assert seq.camera_gains(0) == seq.camera_gains(n_bg) == (1.0, 1.0, 1.0)
+    assert np.array_equal(seq.render(0), plain.render(0))
+    late = n_bg + int(2 * opts.fps)
+    b, g, r = seq.camera_gains(late)  # type: ignore[misc]
+    assert 1.14 < g <= 1.2 and r / g - 1 == pytest.approx(1 - b / g) and 0.04 < r / g - 1 <= 0.06
+    # a corner of the room, the same pixels as in the plain sequence but for the gains
+    ratio = seq.render(late)[:20, :20].astype(float).mean(axis=(0, 1)) / plain.render(late)[:20, :20].mean(
+        axis=(0, 1)
+    )
+    np.testing.assert_allclose(ratio, (b, g, r), rtol=0.01)

@@ -37,3 +37,17 @@ def test_reach_at_the_papers_pace_within_the_issue_figures() -> None:
     # 95 % and 0.67); the filter's own spread, unscaled, gave 63 % and 1.26
     assert ev.hand_std_within_2_share is not None and ev.hand_std_within_2_share >= 0.8
     assert ev.hand_std_z_median is not None and 0.3 <= ev.hand_std_z_median <= 0.8
+
+
+def test_reach_while_the_camera_adjusts_its_exposure_and_white_balance() -> None:
+    # once the person is in view the frames grow up to 20 % brighter and 6 % warmer (red up, blue
+    # down) than the empty scene's: measured 100 % tracked at 2.0 cm on seeds 0 and 1 over 6 s,
+    # where one gain, the luminance's (``white_balance=False``), tracked 66 % and 42 %, at 16 and 19 cm
+    opts = SynthOptions(
+        motion="reach", seconds=3.0, speed=1.0 / 3.0, seed=1, exposure_drift=0.2, white_balance_drift=0.06
+    )
+    seq = make_sequence(opts)
+    ev = score_track(seq, track_sequence(seq, TrackerOptions()).results)
+    assert ev.tracked_share == 1.0
+    assert ev.hand_rms_m <= 0.03
+    assert ev.status_lost_share == 0.0

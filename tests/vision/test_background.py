@@ -313,3 +313,52 @@ def test_compressed_floor_clears_a_codecs_chroma_shift_but_not_a_colour():
         mask, _ = foreground_mask(_learned(frozen, options), frame)
         assert mask[10:20, 10:20].mean() == pytest.approx(kept)
         assert mask[30:50, 40:60].mean() == 1.0
+
+
+def test_white_balance_and_exposure_are_undone_per_channel():
+    """Auto white balance warms the frame (red up, blue down) and auto exposure brightens it once
+    the person is in view: each channel's gain is estimated off the background around the person
+    and undone, where one gain, the luminance's, leaves much of the empty scene foreground."""
+    import cv2
+
+    from armtrack.vision.background import classify, estimate_gain
+
+    rng = np.random.default_rng(4)
+    base, frames = _frames(rng, noise=2.0)
+    base[:, :, 0] += np.linspace(50, 0, base.shape[0])[:, None]  # and a blue ramp down the scene
+    frames = [np.clip(base + rng.normal(0, 2.0, base.shape), 0, 255).astype(np.uint8) for _ in range(40)]
+    learner = BackgroundLearner()
+    for f in frames:
+        learner.add(f)
+    model = learner.model(BackgroundOptions())
+    # the background's colours as the frames had them (its mean is of Y, Cr, Cb)
+    grid = model._grid
+    np.testing.assert_allclose(
+        model._grid_bgr, np.mean([f[grid[:, 0], grid[:, 1]] for f in frames], axis=0), atol=0.6
+    )
+    # auto exposure alone: the three alike, to a few tenths of a per cent
+    brighter = np.clip(base * 1.1 + rng.normal(0, 2.0, base.shape), 0, 255).astype(np.uint8)
+    np.testing.assert_allclose(classify(model, brighter).gains, 1.1, atol=0.003)
+    # a flicker of 2 %: one gain, the luminance's, undone on it alone (the chroma would move by
+    # less than the rounding of its 8 bits)
+    flicker = np.clip(base * 1.02 + rng.normal(0, 2.0, base.shape), 0, 255).astype(np.uint8)
+    quiet = classify(model, flicker)
+    assert quiet.gains.tolist() == [estimate_gain(model, flicker)] * 3
+    assert quiet.gain == pytest.approx(1.02, abs=0.003)
+    assert np.array_equal(quiet.ycc[..., 1:], cv2.cvtColor(flicker, cv2.COLOR_BGR2YCrCb)[..., 1:])
+    gains = np.array([1.1 * 0.93, 1.1, 1.1 * 1.07])  # B, G, R
+    shifted = base * gains + rng.normal(0, 2.0, base.shape)
+    shifted[15:35, 20:50] = (40, 70, 190)  # the person, in front of an eighth of the scene
+    frame = np.clip(shifted, 0, 255).astype(np.uint8)
+    person = np.zeros(base.shape[:2], bool)
+    person[15:35, 20:50] = True
+
+    fg = classify(model, frame)
+    np.testing.assert_allclose(fg.gains, gains, atol=0.005)
+    assert fg.gain == pytest.approx(float(gains @ [0.114, 0.587, 0.299]), abs=0.01)
+    assert fg.mask[~person].mean() < 0.01
+    assert fg.mask[person].mean() > 0.95
+
+    one = classify(learner.model(BackgroundOptions(white_balance=False)), frame)
+    assert one.gains == pytest.approx([one.gain] * 3)
+    assert one.mask[~person].mean() > 0.2

@@ -22,6 +22,10 @@ DARK_SKIN, OLIVE = np.array([40.0, 60.0, 100.0]), np.array([20.0, 75.0, 75.0])  
 ROWS = np.linspace(1.0, 0.8, 80)[:, None, None]
 
 
+def _ycc(frame_bgr: np.ndarray) -> np.ndarray:
+    return cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2YCrCb)
+
+
 def _frame(shade_left: float) -> np.ndarray:
     """A shirt on the left half, a bare limb on the right, each shaded from full light at the top
     to 0.6 of it at the bottom; the shirt's left quarter shaded by ``shade_left`` more."""
@@ -43,8 +47,10 @@ def test_a_shirts_deep_shade_is_not_taken_for_a_rare_colour_of_the_limb() -> Non
     ycc = cv2.cvtColor(test, cv2.COLOR_BGR2YCrCb)
     assert ycc[:, :20, 0].max() < 20 and ycc[:, 40:, 0].min() > 90
     # by chrominance, where the rim's shrunken offsets are what the floor is for
-    (with_floor,) = learn_limb_colours(learned, fg, [limb], ColourOptions(chromaticity=False))
-    (without,) = learn_limb_colours(learned, fg, [limb], ColourOptions(dark_floor=None, chromaticity=False))
+    (with_floor,) = learn_limb_colours(_ycc(learned), fg, [limb], ColourOptions(chromaticity=False))
+    (without,) = learn_limb_colours(
+        _ycc(learned), fg, [limb], ColourOptions(dark_floor=None, chromaticity=False)
+    )
     assert without.min_luma == 0 and 40 < with_floor.min_luma < 60
     kept, kept_before = limb_mask(ycc, fg, with_floor), limb_mask(ycc, fg, without)
     # the lit shirt is the rest's colour either way, the limb its own
@@ -62,7 +68,7 @@ def test_a_dark_limb_keeps_its_own_shades() -> None:
     # dark skin in dim light: the floor follows the limb's own luminance
     dim = np.where(np.arange(80) >= 40, 0.25, 1.0)[None, :, None]
     learned = (_frame(1.0).astype(float) * dim).astype(np.uint8)
-    (colours,) = learn_limb_colours(learned, fg, [limb])
+    (colours,) = learn_limb_colours(_ycc(learned), fg, [limb])
     ycc = cv2.cvtColor(learned, cv2.COLOR_BGR2YCrCb)
     assert colours.min_luma < ycc[:, 44:, 0].min() / 1.5
     assert limb_mask(ycc, fg, colours)[:, 42:].all()
@@ -86,7 +92,9 @@ def test_a_shirts_shaded_side_keeps_its_chromaticity() -> None:
     ycc = cv2.cvtColor(frame(0.6), cv2.COLOR_BGR2YCrCb)
     kept = {}
     for chromaticity in (False, True):
-        (colours,) = learn_limb_colours(frame(1.0), fg, [limb], ColourOptions(chromaticity=chromaticity))
+        (colours,) = learn_limb_colours(
+            _ycc(frame(1.0)), fg, [limb], ColourOptions(chromaticity=chromaticity)
+        )
         assert ycc[:, :20, 0].min() >= colours.min_luma  # the floor takes none of the shade
         kept[chromaticity] = limb_mask(ycc, fg, colours)
         # the lit shirt is the rest's colour, the limb its own, either way
@@ -127,10 +135,10 @@ def test_the_colour_space_is_chromaticity_where_it_tells_the_limb_from_the_rest_
         ycc = cv2.cvtColor(img, cv2.COLOR_BGR2YCrCb)
         kept = {}
         for fixed in (False, True):
-            (colours,) = learn_limb_colours(img, fg, [limb], ColourOptions(chromaticity=fixed))
+            (colours,) = learn_limb_colours(_ycc(img), fg, [limb], ColourOptions(chromaticity=fixed))
             kept[fixed] = limb_mask(ycc, fg, colours)
             assert kept[fixed][:, 44:].all()
-        (chosen,) = learn_limb_colours(img, fg, [limb])
+        (chosen,) = learn_limb_colours(_ycc(img), fg, [limb])
         assert chosen.chromaticity is space
         assert not limb_mask(ycc, fg, chosen)[:, :36].any()
         # in the dim light chrominance keeps the shirt; lit, both spaces leave it out

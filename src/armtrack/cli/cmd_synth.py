@@ -82,6 +82,20 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--noise", type=float, default=2.0, help="sensor noise std, grey levels")
     p.add_argument("--flicker", type=float, default=0.01, help="frame-to-frame gain std (0.01 = 1%%)")
     p.add_argument(
+        "--exposure-drift",
+        type=float,
+        default=0.0,
+        metavar="SHARE",
+        help="auto exposure reacting to the person: the gain rises by up to SHARE (0.2 = 20%%), then sways",
+    )
+    p.add_argument(
+        "--white-balance-drift",
+        type=float,
+        default=0.0,
+        metavar="SHARE",
+        help="auto white balance reacting to the person: red up and blue down by up to SHARE, then sways",
+    )
+    p.add_argument(
         "--motion-blur",
         type=int,
         default=0,
@@ -137,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
         shadows=not args.no_shadows,
         noise=args.noise,
         flicker=args.flicker,
+        exposure_drift=args.exposure_drift,
+        white_balance_drift=args.white_balance_drift,
         motion_blur=args.motion_blur,
         jpeg_quality=args.jpeg,
         background_frames=args.background_frames,

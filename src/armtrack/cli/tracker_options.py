@@ -51,6 +51,11 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--no-gain", action="store_true", help="do not compensate global gain/exposure changes")
     g.add_argument(
+        "--no-white-balance",
+        action="store_true",
+        help="one global gain, undone on the luminance only, rather than one per colour channel",
+    )
+    g.add_argument(
         "--shadow-window",
         type=int,
         default=bg.shadow_window_px,
@@ -179,6 +184,7 @@ def tracker_options_from_args(args: argparse.Namespace) -> TrackerOptions:
             t_chroma=args.t_chroma,
             shadow_suppression=not (args.no_shadows or args.shadows == "off"),
             gain_compensation=not args.no_gain,
+            white_balance=not args.no_white_balance,
             shadow_window_px=args.shadow_window,
             shadow_chroma_rel=args.shadow_chroma,
             compressed=args.compressed,

@@ -322,14 +322,23 @@ class Renderer:
         result: F32Array = acc / np.float32(len(poses))
         return result
 
-    def finish(self, radiance: F32Array, rng: np.random.Generator) -> NDArray[np.uint8]:
-        """Camera effects on a radiance image: optical blur, gain flicker, noise, 8 bits, JPEG."""
+    def finish(
+        self,
+        radiance: F32Array,
+        rng: np.random.Generator,
+        channel_gains: tuple[float, float, float] | None = None,
+    ) -> NDArray[np.uint8]:
+        """Camera effects on a radiance image: optical blur, the channels' gains (auto exposure
+        and white balance, B, G, R), gain flicker, noise, 8 bits, JPEG."""
         opt = self.options
         img: F32Array = radiance
         if opt.optical_blur_px > 0:
             img = np.asarray(cv2.GaussianBlur(img, (0, 0), opt.optical_blur_px), dtype=np.float32)
         gain = 1.0 + opt.flicker * float(rng.standard_normal()) if opt.flicker > 0 else 1.0
-        img = img * np.float32(gain)
+        if channel_gains is not None:
+            img = img * (np.float32(gain) * np.asarray(channel_gains, dtype=np.float32))
+        else:
+            img = img * np.float32(gain)
         if opt.noise > 0:
             img = img + rng.standard_normal(img.shape, dtype=np.float32) * np.float32(opt.noise)
         out: NDArray[np.uint8] = np.clip(img + 0.5, 0, 255).astype(np.uint8)

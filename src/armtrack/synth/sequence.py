@@ -67,6 +67,12 @@ class SynthOptions:
     shadows: bool = True
     noise: float = 2.0
     flicker: float = 0.01
+    #: Auto exposure and auto white balance reacting to the person: once the empty scene's frames
+    #: are over, the frames' gain rises over a second by up to this share (0.2: 20 % brighter),
+    #: and red's gain rises and blue's falls by up to this share (a warmer white balance), then
+    #: both sway slowly (:meth:`Sequence.camera_gains`).
+    exposure_drift: float = 0.0
+    white_balance_drift: float = 0.0
     motion_blur: int = 0
     jpeg_quality: int | None = None
     background_frames: int = 40
@@ -106,6 +112,13 @@ class SynthOptions:
             ("--height", self.height, self.height >= 16, "at least 16"),
             ("--noise", self.noise, self.noise >= 0, "0 or more"),
             ("--flicker", self.flicker, 0 <= self.flicker < 0.5, "from 0 to below 0.5"),
+            ("--exposure-drift", self.exposure_drift, -0.5 < self.exposure_drift < 1, "above -0.5, below 1"),
+            (
+                "--white-balance-drift",
+                self.white_balance_drift,
+                -0.5 < self.white_balance_drift < 0.5,
+                "above -0.5, below 0.5",
+            ),
             ("--motion-blur", self.motion_blur, self.motion_blur >= 0, "0 or more"),
             ("--background-frames", self.background_frames, self.background_frames >= 0, "0 or more"),
             ("--hold", self.hold_s, self.hold_s >= 0, "0 or more"),
@@ -302,7 +315,21 @@ class Sequence:
             raise IndexError(f"frame {i} outside 0..{len(self) - 1}")
         rng = np.random.default_rng([self.opts.seed, 3, i])
         renderer = self.renderer
-        return renderer.finish(renderer.radiance(self.poses(i)), rng)
+        return renderer.finish(renderer.radiance(self.poses(i)), rng, self.camera_gains(i))
+
+    def camera_gains(self, i: int) -> tuple[float, float, float] | None:
+        """The camera's gains of B, G, R at frame ``i`` from ``exposure_drift`` and
+        ``white_balance_drift`` (None without them): 1 over the empty scene's frames; from the
+        first frame with the person, each drift eased in over a second, then swaying between 70
+        and 100 % of its amount (periods of 6 and 9 s)."""
+        o = self.opts
+        if o.exposure_drift == 0 and o.white_balance_drift == 0:
+            return None
+        t = max(i - self.n_background, 0) / o.fps
+        ease = 0.5 * (1.0 - math.cos(math.pi * min(t, 1.0)))
+        exposure = 1.0 + o.exposure_drift * ease * (0.85 + 0.15 * math.sin(2 * math.pi * t / 6.0))
+        warm = o.white_balance_drift * ease * (0.85 + 0.15 * math.sin(2 * math.pi * t / 9.0 + 1.0))
+        return exposure * (1.0 - warm), exposure, exposure * (1.0 + warm)
 
     def frames(self) -> Iterator[NDArray[np.uint8]]:
         for i in range(len(self)):

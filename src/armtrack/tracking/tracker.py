@@ -293,7 +293,8 @@ class Tracker:
         self._since_redetect = 0
         self._since_mirror = 0
         self._low_frames = 0
-        self._gain: float | None = None
+        #: The last frame's gains of B, G, R (``Foreground.gains``), reused for ``gain_every`` frames.
+        self._gain: NDArray[np.float64] | None = None
         self._frames_since_gain = 0
         #: The hand tip last found in the image but gated out as too far from the prediction.
         self._gated_tip: FloatArray | None = None
@@ -576,14 +577,14 @@ class Tracker:
         fg = fg_full.mask
         arm = filled[0] | filled[1]
         colour = self.options.colour
-        upper, fore = learn_limb_colours(frame_bgr, fg, masks, colour)
+        upper, fore = learn_limb_colours(fg_full.ycc, fg, masks, colour)
         if colour.chromaticity is None and upper.chromaticity:
             self.notes.append(
                 "the colour masks are over chromaticity: they tell the arm from the rest of the body "
                 "better than over chrominance here"
             )
         # the hand's colours are looked up with the limbs', in their space
-        self._learn_hand(frame_bgr, fg_full, joints, replace(colour, chromaticity=upper.chromaticity))
+        self._learn_hand(fg_full, joints, replace(colour, chromaticity=upper.chromaticity))
         # without both limbs' outlines, the rest of the foreground is not known to be body
         if self.options.body_mask and all(p is not None for p in polygons):
             k = 2 * max(self.options.body_margin_px, 0) + 1
@@ -614,9 +615,7 @@ class Tracker:
                 f"the shadow test is off: it took {self.shadow_share:.0%} of the arm for shadow"
             )
 
-    def _learn_hand(
-        self, frame_bgr: NDArray[np.uint8], fg: Foreground, joints: JointPositions, colour: ColourOptions
-    ) -> None:
+    def _learn_hand(self, fg: Foreground, joints: JointPositions, colour: ColourOptions) -> None:
         """The hand's own colours, where the forearm at ``joints`` is sleeved: kept only where
         fewer than ``hand_colours_below`` of the forearm's pixels (short of the wrist) have them.
         ``colour``: the colour options with the limbs' colour space, as the hand's table is looked
@@ -643,7 +642,7 @@ class Tracker:
         if int(fore_only.sum()) < 20 or int(hand.sum()) < 20:
             return
         # the hand against the rest of the foreground, the sleeve included
-        (colours,) = learn_limb_colours(frame_bgr, fg.mask, [hand], colour)
+        (colours,) = learn_limb_colours(fg.ycc, fg.mask, [hand], colour)
         kept = limb_mask(fg.ycc, fore_only, colours)
         if colours.removes_anything and float(kept.sum()) < below * float(fore_only.sum()):
             self._hand = colours
@@ -677,7 +676,7 @@ class Tracker:
 
         def make_masks(roi: tuple[int, int, int, int]) -> tuple[NDArray[np.uint8], ...]:
             fg = classify(self.background, frame_bgr, roi=roi, gain=gain)  # type: ignore[arg-type]
-            self._gain = fg.gain
+            self._gain = fg.gains
             if track.colours is None:
                 return fg.mask, fg.mask
             with_hand = track.colours if self._hand is None else (*track.colours, self._hand)

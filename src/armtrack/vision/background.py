@@ -6,13 +6,14 @@ more than its threshold times its standard deviation (``T_l`` for Y, ``T_c`` for
 The test is precomputed into per-pixel integer bounds, so classifying a frame is one colour
 conversion and one ``cv2.inRange``.
 
-Two additions for real cameras, both optional: a global gain estimate (auto exposure and
-flicker scale every pixel's luminance alike), and shadow suppression (a shadow darkens a pixel
-but keeps its chromaticity, so a darker pixel whose chroma offsets shrink by the same factor
-is background). The shadow test averages the chroma departures over a few pixels, which
-shrinks the camera's noise, and allows a departure in proportion to the pixel's brightness
-(the ambient light that lights a shadow is seldom quite the lamp's colour): a fixed tolerance
-wide enough for the noise took a dark, grey or skin-coloured arm for a shadow.
+Two additions for real cameras, both optional: global gains estimated per frame (auto exposure
+and flicker scale every pixel alike, and auto white balance each colour channel alike, so the
+frame is divided by the channels' gains before it is classified), and shadow suppression (a
+shadow darkens a pixel but keeps its chromaticity, so a darker pixel whose chroma offsets
+shrink by the same factor is background). The shadow test averages the chroma departures over
+a few pixels, which shrinks the camera's noise, and allows a departure in proportion to the
+pixel's brightness (the ambient light that lights a shadow is seldom quite the lamp's colour):
+a fixed tolerance wide enough for the noise took a dark, grey or skin-coloured arm for a shadow.
 """
 
 from __future__ import annotations
@@ -50,8 +51,14 @@ class BackgroundOptions:
     #: Synthetic JPEG over a textured scene: 0 uncompressed, 0.05 at quality 90, 0.25 at 75, 0.5
     #: at 40 (a flat wall at quality 40 loses the luminance's noise too, and says nothing).
     chroma_frozen_share: float = 0.1
-    #: Estimate and undo a global luminance gain per frame.
+    #: Estimate and undo a global gain per frame.
     gain_compensation: bool = True
+    #: ... one per colour channel (B, G, R: auto white balance as well as auto exposure), undone
+    #: on the frame before it is classified where the white balance or the exposure has moved
+    #: (by more than 1.5 % and 5 %); elsewhere, and with False always, one gain undone on the
+    #: luminance alone (as until the thirtieth session). A white balance 6 % warmer than the
+    #: learning frames' (red up, blue down) made about 40 % of an empty frame foreground with one gain.
+    white_balance: bool = True
     #: Treat darker pixels of unchanged chromaticity as background (shadows).
     shadow_suppression: bool = True
     #: Luminance ratios (frame / background) that a shadow can have.
@@ -110,6 +117,8 @@ class BackgroundModel:
     _hi: U8Array
     _grid: NDArray[np.intp]
     _grid_luma: NDArray[np.float64]
+    #: The background's mean B, G, R at the grid's pixels, (N, 3).
+    _grid_bgr: NDArray[np.float64]
     _inv_luma: F32Array
     _chroma_offset: F32Array
     _shadow_tol: F32Array
@@ -185,6 +194,13 @@ def build_model(
     # the gain is read off bright enough background pixels only
     grid = grid[mean[grid[:, 0], grid[:, 1], 0] > 20.0]
     grid_luma = mean[grid[:, 0], grid[:, 1], 0].astype(np.float64)
+    # OpenCV's own conversion back, on floats: its float YCrCb is on a scale of 0 to 1 with the
+    # chroma's zero at 0.5 (the 8-bit one's at 128, not 127.5)
+    grid_ycc = (mean[grid[:, 0], grid[:, 1]] - [0.0, 128.0, 128.0]) / 255.0 + [0.0, 0.5, 0.5]
+    grid_ycc = grid_ycc.astype(np.float32)[None]
+    grid_bgr = np.zeros((0, 3))
+    if len(grid):
+        grid_bgr = 255.0 * np.asarray(cv2.cvtColor(grid_ycc, cv2.COLOR_YCrCb2BGR), dtype=np.float64)[0]
     mean32 = mean.astype(np.float32)
     sigma32 = sigma.astype(np.float32)
     inv_luma = (1.0 / np.maximum(mean32[..., 0], 1.0)).astype(np.float32)
@@ -215,6 +231,7 @@ def build_model(
         hi,
         grid,
         grid_luma,
+        grid_bgr,
         inv_luma,
         chroma_offset,
         shadow_tol.astype(np.float32),
@@ -254,17 +271,68 @@ def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
     if len(model._grid) < 10:
         return 1.0
     # luminance of the grid's pixels with OpenCV's BGR-to-Y weights (ITU-R BT.601)
+    y_now = _grid_pixels(model, frame_bgr) @ _LUMA_BGR
+    ratio = y_now / model._grid_luma
+    # the person covers part of the grid: the median of the ratios near 1 is the scene's gain
+    near = ratio[np.abs(ratio - _median(ratio)) < 0.15]
+    return _median(near) if near.size else 1.0
+
+
+#: A grid pixel's channel says nothing of its gain where the background's is this dark, or the
+#: frame's this near saturation.
+_DARK, _SATURATED = 20.0, 250.0
+
+
+def estimate_gains(model: BackgroundModel, frame_bgr: U8Array) -> NDArray[np.float64]:
+    """Global gains of a frame's B, G and R relative to the background, (3,): auto exposure
+    scales the three alike, auto white balance each its own way. Each is the median of its
+    ratios over the grid's pixels that look like the background: those whose luminance ratio
+    is near the frame's (the person covers part of the grid), then those whose three ratios are
+    all near the three medians (a person's pixel as bright as the wall it covers). A channel
+    too dark or too bright over the grid to tell (fewer than 10 such pixels) takes the
+    luminance's gain."""
+    if len(model._grid) < 10:
+        return np.ones(3)
+    pixels = _grid_pixels(model, frame_bgr)
+    ratios = pixels / np.maximum(model._grid_bgr, 1.0)
+    usable = (model._grid_bgr > _DARK) & (pixels < _SATURATED)
+    luma = (pixels @ _LUMA_BGR) / model._grid_luma
+    near = np.abs(luma - _median(luma)) < 0.15
+    gains = np.full(3, _median(luma[near]))
+    for _ in range(2):
+        for c in range(3):
+            values = ratios[near & usable[:, c], c]
+            if values.size >= 10:
+                gains[c] = _median(values)
+        near = near & ((np.abs(ratios - gains) < 0.05) | ~usable).all(axis=1)
+    return gains
+
+
+#: The channels' gains are undone one by one where they part from their mean by more than this
+#: (the white balance has moved), or their mean from 1 by more than ``_EXPOSURE_MOVED`` (the
+#: exposure has, and with it every colour's chroma); elsewhere one gain is undone on the
+#: luminance alone. Below these the chroma would move by no more than 1 and 2 grey levels (a
+#: saturated colour's offset of 40, at mid-grey), and re-rounding all three channels of every
+#: pixel for it cost more than it mended: the development set's whole sequences at 1/3 speed
+#: tracked 76.0 % with the gains undone one by one every frame, 81.0 % with one gain.
+_WHITE_BALANCE_MOVED, _EXPOSURE_MOVED = 0.015, 0.05
+
+
+def _per_channel(gains: NDArray[np.float64]) -> bool:
+    """Whether the channels' ``gains`` (B, G, R) are to be undone one by one."""
+    mean = float(gains @ _LUMA_BGR)
+    return bool(np.abs(gains - mean).max() > _WHITE_BALANCE_MOVED or abs(mean - 1.0) > _EXPOSURE_MOVED)
+
+
+def _grid_pixels(model: BackgroundModel, frame_bgr: U8Array) -> NDArray[np.float64]:
+    """The frame's B, G, R at the grid's pixels, (N, 3) floats."""
     rows, cols = model._grid[:, 0], model._grid[:, 1]
     if frame_bgr.flags.c_contiguous:
         # one gather along the flat frame: a fifth of the two index arrays' fancy indexing
         pixels = np.take(frame_bgr.reshape(-1, 3), rows * frame_bgr.shape[1] + cols, axis=0)
     else:
         pixels = frame_bgr[rows, cols]
-    y_now = pixels @ _LUMA_BGR
-    ratio = y_now / model._grid_luma
-    # the person covers part of the grid: the median of the ratios near 1 is the scene's gain
-    near = ratio[np.abs(ratio - _median(ratio)) < 0.15]
-    return _median(near) if near.size else 1.0
+    return pixels.astype(np.float64)
 
 
 def _median(values: NDArray[np.float64]) -> float:
@@ -283,11 +351,17 @@ def _median(values: NDArray[np.float64]) -> float:
 
 @dataclass(frozen=True, eq=False)
 class Foreground:
-    """A classified rectangle of a frame: ``mask`` (h, w) 0/1, its ``ycc`` (h, w, 3), the ``gain``."""
+    """A classified rectangle of a frame: ``mask`` (h, w) 0/1, its ``ycc`` (h, w, 3) with the
+    gains undone, and the ``gains`` of B, G, R (3,) that were (all three alike with one gain)."""
 
     mask: U8Array
     ycc: U8Array
-    gain: float
+    gains: NDArray[np.float64]
+
+    @property
+    def gain(self) -> float:
+        """The luminance's gain."""
+        return float(self.gains @ _LUMA_BGR)
 
 
 def foreground_mask(
@@ -314,7 +388,7 @@ def classify(
     frame_bgr: U8Array,
     *,
     roi: tuple[int, int, int, int] | None = None,
-    gain: float | None = None,
+    gain: float | NDArray[np.float64] | None = None,
 ) -> Foreground:
     """Classify a frame into foreground (1) and background (0).
 
@@ -324,13 +398,15 @@ def classify(
     frame_bgr : (H, W, 3) uint8 array
     roi : (x0, y0, x1, y1) or None
         Only this pixel rectangle is classified; the results cover just that rectangle.
-    gain : float or None
-        The luminance gain to undo; None estimates it from this frame.
+    gain : float, (3,) array or None
+        The gain to undo, one for all channels or one each for B, G, R (as ``Foreground.gains``
+        gives them); None estimates it from this frame (:func:`estimate_gains`, or with
+        ``white_balance`` off :func:`estimate_gain`).
 
     Returns
     -------
     Foreground
-        The mask, the YCrCb pixels (gain undone) and the gain, over the ROI.
+        The mask and the YCrCb pixels (gains undone) over the ROI, and the gains.
     """
     if frame_bgr.shape[:2] != model.shape:
         raise ValueError(
@@ -338,21 +414,30 @@ def classify(
             f"{model.shape[1]}x{model.shape[0]}"
         )
     x0, y0, x1, y1 = roi if roi is not None else (0, 0, model.shape[1], model.shape[0])
-    ycc = np.asarray(cv2.cvtColor(frame_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2YCrCb), dtype=np.uint8)
     opts = model.options
+    pixels = frame_bgr[y0:y1, x0:x1]
     if not opts.gain_compensation:
-        gain = 1.0
+        gains = np.ones(3)
     elif gain is None:
-        gain = estimate_gain(model, frame_bgr)
-    if opts.gain_compensation:
-        if abs(gain - 1.0) > 0.004:
-            ycc = ycc.copy()
-            ycc[..., 0] = cv2.convertScaleAbs(ycc[..., 0], alpha=1.0 / gain)
+        gains = estimate_gains(model, frame_bgr) if opts.white_balance else np.ones(3)
+        if not _per_channel(gains):
+            gains = np.full(3, estimate_gain(model, frame_bgr))
+    else:
+        gains = np.broadcast_to(np.asarray(gain, dtype=np.float64), (3,)).copy()
+    per_channel = opts.white_balance and _per_channel(gains)
+    undo = bool(np.any(np.abs(gains - 1.0) > 0.004))
+    if undo and per_channel:
+        pixels = np.asarray(cv2.multiply(pixels, tuple(float(g) for g in 1.0 / gains) + (0.0,)), np.uint8)
+    ycc = np.asarray(cv2.cvtColor(pixels, cv2.COLOR_BGR2YCrCb), dtype=np.uint8)
+    if undo and not per_channel:
+        # one gain, undone on the luminance only
+        ycc = ycc.copy()
+        ycc[..., 0] = cv2.convertScaleAbs(ycc[..., 0], alpha=1.0 / float(gains[0]))
     inside = cv2.inRange(ycc, model._lo[y0:y1, x0:x1], model._hi[y0:y1, x0:x1])
     mask = (inside == 0).astype(np.uint8)
     if opts.shadow_suppression:
         _suppress_shadows(model, ycc, (x0, y0, x1, y1), mask)
-    return Foreground(mask, ycc, gain)
+    return Foreground(mask, ycc, gains)
 
 
 def _suppress_shadows(

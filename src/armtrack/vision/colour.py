@@ -139,7 +139,7 @@ _MIN_PIXELS = 20
 
 
 def learn_limb_colours(
-    frame_bgr: U8Array,
+    ycc: U8Array,
     foreground: U8Array,
     limb_masks: list[U8Array],
     options: ColourOptions | None = None,
@@ -148,7 +148,9 @@ def learn_limb_colours(
 
     Parameters
     ----------
-    frame_bgr : (H, W, 3) uint8 array
+    ycc : (H, W, 3) uint8 array
+        The frame in YCrCb, as :func:`armtrack.vision.background.classify` gives it (the
+        camera's gains undone), so that the tables hold the colours they will be looked up with.
     foreground : (H, W) uint8 array of 0/1
         The frame's foreground mask.
     limb_masks : list of (H, W) uint8 arrays of 0/1
@@ -160,7 +162,6 @@ def learn_limb_colours(
         One per limb, all in one colour space (``options.chromaticity``, or chosen as it says).
     """
     opts = options or ColourOptions()
-    ycc = np.asarray(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2YCrCb), dtype=np.uint8)
     fg = foreground.astype(bool)
     any_limb = np.zeros_like(fg)
     for m in limb_masks:
