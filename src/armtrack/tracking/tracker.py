@@ -71,6 +71,7 @@ from armtrack.vision.background import (
     Foreground,
     build_model,
     classify,
+    estimate_gains,
 )
 from armtrack.vision.colour import (
     BINS,
@@ -1208,6 +1209,9 @@ def compile_kernels(setup: Setup, options: TrackerOptions) -> None:
         model = build_model(mean, var, 40, options.background)
         for roi in (None, (1, 1, 7, 7)):
             fg = classify(model, shaded, roi=roi, gain=1.0)
+    # the channels' gains, over a frame large enough for the grid they are read off
+    wall = np.full((48, 48, 3), 120.0)
+    estimate_gains(build_model(wall, np.zeros(wall.shape), 40, options.background), wall.astype(np.uint8))
     # the colour models' lookup, for one limb to three (upper arm, forearm, hand)
     removing = LimbColours(np.zeros((BINS, BINS), np.float32))
     for k in (1, 2, 3):

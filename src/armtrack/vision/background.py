@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 U8Array = NDArray[np.uint8]
 F32Array = NDArray[np.float32]
+F64Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -283,28 +284,59 @@ def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
 _DARK, _SATURATED = 20.0, 250.0
 
 
-def estimate_gains(model: BackgroundModel, frame_bgr: U8Array) -> NDArray[np.float64]:
-    """Global gains of a frame's B, G and R relative to the background, (3,): auto exposure
-    scales the three alike, auto white balance each its own way. Each is the median of its
-    ratios over the grid's pixels that look like the background: those whose luminance ratio
-    is near the frame's (the person covers part of the grid), then those whose three ratios are
-    all near the three medians (a person's pixel as bright as the wall it covers). A channel
-    too dark or too bright over the grid to tell (fewer than 10 such pixels) takes the
-    luminance's gain."""
+def estimate_gains(model: BackgroundModel, frame_bgr: U8Array) -> tuple[float, NDArray[np.float64]]:
+    """Global gains of a frame relative to the background: the luminance's
+    (:func:`estimate_gain`'s, to the bit) and B's, G's and R's, (3,) (auto exposure scales the
+    three alike, auto white balance each its own way). The channels' are the medians of their
+    ratios over the grid's pixels that look like the background: those whose luminance ratio is
+    near the frame's (the person covers part of the grid), then those whose three ratios are all
+    near the three medians (a person's pixel as bright as the wall it covers), of the pixels
+    neither too dark in the background nor saturated in the frame in any channel; with fewer than
+    10 of them, the luminance's gain for all three."""
     if len(model._grid) < 10:
-        return np.ones(3)
+        return 1.0, np.ones(3)
     pixels = _grid_pixels(model, frame_bgr)
-    ratios = pixels / np.maximum(model._grid_bgr, 1.0)
-    usable = (model._grid_bgr > _DARK) & (pixels < _SATURATED)
     luma = (pixels @ _LUMA_BGR) / model._grid_luma
     near = np.abs(luma - _median(luma)) < 0.15
-    gains = np.full(3, _median(luma[near]))
-    for _ in range(2):
+    luma_gain = _median(luma[near]) if near.any() else 1.0
+    return luma_gain, _channel_gains(pixels, model._grid_bgr, near, luma_gain)
+
+
+@njit(cache=True, nogil=True)
+def _channel_gains(
+    pixels: F64Array, grid_bgr: F64Array, near: NDArray[np.bool_], luma_gain: float
+) -> F64Array:
+    """:func:`estimate_gains`' channel gains from the grid's pixels (N, 3), the background's
+    there (N, 3) and the pixels near the luminance's gain (N,) (a NumPy formulation of these few
+    hundred values costs 5 times :func:`estimate_gain`, bound by its calls' overhead)."""
+    n = pixels.shape[0]
+    keep = np.zeros(n, dtype=np.bool_)
+    ratios = np.empty((n, 3))
+    for i in range(n):
+        ok = near[i]
         for c in range(3):
-            values = ratios[near & usable[:, c], c]
-            if values.size >= 10:
-                gains[c] = _median(values)
-        near = near & ((np.abs(ratios - gains) < 0.05) | ~usable).all(axis=1)
+            ok = ok and grid_bgr[i, c] > _DARK and pixels[i, c] < _SATURATED
+        keep[i] = ok
+        if ok:
+            for c in range(3):
+                ratios[i, c] = pixels[i, c] / grid_bgr[i, c]
+    gains = np.full(3, luma_gain)
+    chosen = np.empty(n)
+    for _ in range(2):
+        if keep.sum() < 10:
+            break
+        for c in range(3):
+            k = 0
+            for i in range(n):
+                if keep[i]:
+                    chosen[k] = ratios[i, c]
+                    k += 1
+            gains[c] = np.median(chosen[:k])
+        for i in range(n):
+            if keep[i]:
+                for c in range(3):
+                    if abs(ratios[i, c] - gains[c]) >= 0.05:
+                        keep[i] = False
     return gains
 
 
@@ -418,10 +450,12 @@ def classify(
     pixels = frame_bgr[y0:y1, x0:x1]
     if not opts.gain_compensation:
         gains = np.ones(3)
+    elif gain is None and not opts.white_balance:
+        gains = np.full(3, estimate_gain(model, frame_bgr))
     elif gain is None:
-        gains = estimate_gains(model, frame_bgr) if opts.white_balance else np.ones(3)
+        luma_gain, gains = estimate_gains(model, frame_bgr)
         if not _per_channel(gains):
-            gains = np.full(3, estimate_gain(model, frame_bgr))
+            gains = np.full(3, luma_gain)
     else:
         gains = np.broadcast_to(np.asarray(gain, dtype=np.float64), (3,)).copy()
     per_channel = opts.white_balance and _per_channel(gains)
