@@ -271,12 +271,16 @@ def estimate_gain(model: BackgroundModel, frame_bgr: U8Array) -> float:
     """Global luminance gain of a frame relative to the background (robust median over a grid)."""
     if len(model._grid) < 10:
         return 1.0
+    return _luma_gain(model, _grid_pixels(model, frame_bgr))[0]
+
+
+def _luma_gain(model: BackgroundModel, pixels: F64Array) -> tuple[float, NDArray[np.bool_]]:
+    """The luminance's gain from the grid's pixels (N, 3), and which of them it was read off."""
     # luminance of the grid's pixels with OpenCV's BGR-to-Y weights (ITU-R BT.601)
-    y_now = _grid_pixels(model, frame_bgr) @ _LUMA_BGR
-    ratio = y_now / model._grid_luma
+    ratio = (pixels @ _LUMA_BGR) / model._grid_luma
     # the person covers part of the grid: the median of the ratios near 1 is the scene's gain
-    near = ratio[np.abs(ratio - _median(ratio)) < 0.15]
-    return _median(near) if near.size else 1.0
+    near = np.abs(ratio - _median(ratio)) < 0.15
+    return (_median(ratio[near]) if near.any() else 1.0), near
 
 
 #: A grid pixel's channel says nothing of its gain where the background's is this dark, or the
@@ -296,9 +300,7 @@ def estimate_gains(model: BackgroundModel, frame_bgr: U8Array) -> tuple[float, N
     if len(model._grid) < 10:
         return 1.0, np.ones(3)
     pixels = _grid_pixels(model, frame_bgr)
-    luma = (pixels @ _LUMA_BGR) / model._grid_luma
-    near = np.abs(luma - _median(luma)) < 0.15
-    luma_gain = _median(luma[near]) if near.any() else 1.0
+    luma_gain, near = _luma_gain(model, pixels)
     return luma_gain, _channel_gains(pixels, model._grid_bgr, near, luma_gain)
 
 
