@@ -58,7 +58,7 @@ class BackgroundOptions:
     #: on the frame before it is classified where the white balance or the exposure has moved
     #: (by more than 1.5 % and 5 %); elsewhere, and with False always, one gain undone on the
     #: luminance alone (as until the thirtieth session). A white balance 6 % warmer than the
-    #: learning frames' (red up, blue down) made about 40 % of an empty frame foreground with one gain.
+    #: learning frames' (red up, blue down) made 16 to 40 % of an empty frame foreground with one gain.
     white_balance: bool = True
     #: Treat darker pixels of unchanged chromaticity as background (shadows).
     shadow_suppression: bool = True
