@@ -676,8 +676,10 @@ class Tracker:
         self._frames_since_gain = self._frames_since_gain + 1 if reuse else 1
 
         def make_masks(roi: tuple[int, int, int, int]) -> tuple[NDArray[np.uint8], ...]:
+            nonlocal gain
             fg = classify(self.background, frame_bgr, roi=roi, gain=gain)  # type: ignore[arg-type]
-            self._gain = fg.gains
+            # a second rectangle of this frame (the pyramid's wide one) takes the gains just read
+            gain = self._gain = fg.gains
             if track.colours is None:
                 return fg.mask, fg.mask
             with_hand = track.colours if self._hand is None else (*track.colours, self._hand)
