@@ -28,22 +28,10 @@ from devset import tracker_options
 
 from armtrack.eval.bench import limit_threads, track_sequence
 from armtrack.synth.sequence import SynthOptions, make_sequence
+from armtrack.tracking.acquire import _other_root
 
 MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mocap"
 CLASSES = ("right", "tip out of view", "elbow", "hand image", "mirror", "depth other")
-
-
-def mirrored_hand(centre: np.ndarray, elbow: np.ndarray, hand: np.ndarray) -> np.ndarray | None:
-    """The other point of the hand tip's camera ray at the forearm's length from the elbow."""
-    ray = (hand - centre) / np.linalg.norm(hand - centre)
-    b = ray @ (elbow - centre)
-    disc = b * b - (np.sum((elbow - centre) ** 2) - np.sum((hand - elbow) ** 2))
-    if disc < 0:
-        return None
-    along = np.linalg.norm(hand - centre)
-    roots = (b - np.sqrt(disc), b + np.sqrt(disc))
-    other = roots[0] if abs(roots[1] - along) < abs(roots[0] - along) else roots[1]
-    return centre + other * ray
 
 
 def classify_frames(job: tuple[str, dict[str, object], float, float, list[str]]) -> tuple[str, list[str]]:
@@ -60,7 +48,8 @@ def classify_frames(job: tuple[str, dict[str, object], float, float, list[str]])
             continue
         hand, elbow = np.asarray(r.hand_world), np.asarray(r.elbow_world)
         uv, _ = camera.project(np.stack([hand, truth.hand[i]]))
-        mirror = mirrored_hand(camera.position, elbow, hand)
+        # the other point of the hand tip's camera ray at the forearm's length from the elbow
+        mirror = _other_root(camera.position, hand, elbow, float(np.linalg.norm(hand - elbow)))
         if np.linalg.norm(hand - truth.hand[i]) < 0.10:
             classes.append("right")
         elif not camera.in_image(truth.hand[i][None])[0]:
