@@ -401,6 +401,25 @@ def test_background_from_a_separate_clip(
     assert np.median(err_m) < 0.03
 
 
+def test_a_background_learned_while_the_person_moved_is_noted(
+    scene: Scene, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """Learned from a clip with the person in view and the arm moving, the background says
+    where the picture changed, once; the scene's own empty frames say nothing of it (the
+    compressed video's test above)."""
+    person = [scene.seq.render(i) for i in range(scene.start, len(scene.seq))]
+    clip = _write_video(tmp_path / "not_empty.mp4", person)
+    setup = replace(scene.seq.setup, start=replace_start(scene.seq.setup, 0))
+    save_setup(setup, tmp_path / "setup.toml")
+    argv = [str(scene.dir / "frames"), "--setup", str(tmp_path / "setup.toml"), "--background", str(clip)]
+    code, _, err = _run(capsys, *argv)
+    assert code == 0, err
+    prefix = "armtrack: note: while the empty scene was learned "
+    notes = [line for line in err.splitlines() if line.startswith(prefix)]
+    assert len(notes) == 1, err
+    assert "of the picture changed, pixels " in notes[0] and "--background FILE" in notes[0]
+
+
 def replace_start(setup: Setup, frame: int) -> StartPose:
     start = setup.start
     assert start is not None

@@ -362,3 +362,37 @@ def test_white_balance_and_exposure_are_undone_per_channel():
     one = classify(learner.model(BackgroundOptions(white_balance=False)), frame)
     assert one.gains == pytest.approx([one.gain] * 3)
     assert one.mask[~person].mean() > 0.2
+
+
+def test_moved_while_learning_finds_a_moving_arm_not_noise_flicker_or_a_codec():
+    from armtrack.synth.sequence import SynthOptions, make_sequence
+    from armtrack.vision.background import moved_while_learning
+
+    def moved(frames):
+        learner = BackgroundLearner()
+        for f in frames:
+            learner.add(f)
+        return moved_while_learning(learner._m2 / (learner.count - 1))
+
+    small = {"width": 320, "height": 240, "hfov_deg": 65.0, "seconds": 3.0, "motion": "reach"}
+    # the empty scene under a gain flicker of 5 % a frame with sensor noise of 6 grey levels, and
+    # under JPEG at quality 40: nothing moved (a still scene's spread stays below about 12)
+    for kw in ({"flicker": 0.05, "noise": 6.0}, {"jpeg_quality": 40}):
+        seq = make_sequence(SynthOptions(**small, **kw))
+        assert moved([seq.render(i) for i in range(seq.setup.background_frames)]) is None
+    # the person in view, the arm moving at natural speed: a few per cent of the picture, where
+    # the arm passed
+    seq = make_sequence(SynthOptions(**small))
+    start = seq.setup.background_frames + 20
+    where = moved([seq.render(i) for i in range(start, start + 40)])
+    assert where is not None and 0.01 < where.mean() < 0.1
+    hand_uv = seq.setup.camera.project(seq.truth.hand[start : start + 40])[0]
+    near = [where[max(int(v) - 6, 0) : int(v) + 7, max(int(u) - 6, 0) : int(u) + 7] for u, v in hand_uv]
+    inside = [n.any() for n in near]
+    assert np.mean(inside) > 0.8
+    # the camera's exposure settling, 30 % darker at first: the brighter third of the picture or
+    # more (38 %; a dark pixel's change stays below the luminance's threshold)
+    empty = [seq.render(i) for i in range(20)]
+    ramp = [np.clip(f * (0.7 + 0.3 * min(i / 10, 1.0)), 0, 255).astype(np.uint8) for i, f in enumerate(empty)]
+    where = moved(ramp)
+    assert where is not None and where.mean() > 0.3

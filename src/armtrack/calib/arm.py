@@ -86,7 +86,7 @@ class ArmCalibration:
 
 #: A move of the shoulder along the line of sight beyond this (m) is more than a misplaced shoulder
 #: gives: on synthetic sequences, arm lengths stated 2 cm long moved it 6.4 cm, a shoulder 3 cm
-#: off 2 to 3 cm (README, "A setup measured a little wrong").
+#: off 2 to 3 cm (docs/figures.md, "A setup measured a little wrong").
 SUSPECT_DEPTH_MOVE_M = 0.05
 
 

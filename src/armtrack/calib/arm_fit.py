@@ -2,10 +2,10 @@
 
 The tracker takes the shoulder's position and the arm's lengths as given, and where they are a
 few centimetres off, the outline that best fits the image is that of a pose tilted in depth: a
-shoulder stated 3 cm low costs 21 points of the 74 % of frames tracked (README, "A setup measured
-a little wrong"). While the arm tracks one pose, the angles absorb the shoulder's error; over poses that
-point the upper arm different ways (out to the side, raised, forward, hanging), they cannot, as
-the shoulder is the point all of them turn about.
+shoulder stated 3 cm low costs 21 points of the 74 % of frames tracked (docs/figures.md, "A setup
+measured a little wrong"). While the arm tracks one pose, the angles absorb the shoulder's error;
+over poses that point the upper arm different ways (out to the side, raised, forward, hanging),
+they cannot, as the shoulder is the point all of them turn about.
 
 :func:`fit_arm` takes the foreground masks of such poses and a first guess of each pose (from
 the tracker, told the setup as measured) and fits the shoulder's position and each pose's four
@@ -24,7 +24,7 @@ stated diameters (and the upper arm with a bulge, the hand wider), the found sho
 cm too far from the camera, whatever the error it started from, and within a centimetre across
 the line of sight. The lengths and the diameters
 can be fitted too (``fit_lengths``, ``fit_diameters``, each with a prior), but on that renderer
-both made the shoulder worse (README, "A setup measured a little wrong"), so neither is the
+both made the shoulder worse (docs/figures.md, "A setup measured a little wrong"), so neither is the
 default, nor offered by ``armtrack calibrate arm``.
 """
 

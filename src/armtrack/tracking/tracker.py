@@ -107,6 +107,24 @@ def image_scale(camera: Camera, shoulder_world: FloatArray) -> float:
     return round(camera.fx / max(depth, 0.1) / REFERENCE_PX_PER_M, 2)
 
 
+#: The tracker says that the picture changed while the background was learned where this share
+#: of it did, or more (a hand waving in view, 40 by 40 pixels of a 640x480 image).
+_MOVED_NOTE_SHARE = 0.005
+
+
+def moved_note(moved: NDArray[np.bool_]) -> str:
+    """What to tell the user of the parts of the picture that changed while the background was
+    learned (:attr:`BackgroundModel.moved`): there the model takes a wide spread for the empty
+    scene's, and an arm that passes there may be taken for background."""
+    rows, cols = np.nonzero(moved)
+    return (
+        f"while the empty scene was learned {moved.mean():.1%} of the picture changed, pixels "
+        f"{cols.min()}-{cols.max()} across and {rows.min()}-{rows.max()} down (someone in view, something "
+        f"moving, or the camera's exposure settling?): the arm may pass for background there; learn "
+        f"it with the scene empty and still (step out of view, or --background FILE)"
+    )
+
+
 @dataclass(frozen=True)
 class TrackerOptions:
     """Everything the tracker can be told.
@@ -253,7 +271,7 @@ class TrackerOptions:
     #: scene: grey or dark clothes or skin before a grey or pale wall are darker than the wall
     #: at about its chromaticity, as a shadow is), the test is turned off for the rest of the
     #: run, so that the arm's own pixels count (None: never, the default; ``--shadows auto`` sets
-    #: 0.2). Measured, it did not pay (README, "Other looks"): with the test off, the cast
+    #: 0.2). Measured, it did not pay (docs/figures.md, "Other looks"): with the test off, the cast
     #: shadows are foreground too (4 to 9 % of the other pixels on a reach), and may hide the edges.
     shadow_arm_share: float | None = None
     #: How the hand tip's reported standard deviations are made from the filter's.
@@ -338,6 +356,9 @@ class Tracker:
                 f"the video looks compressed (the empty scene's colours do not flicker): the colour "
                 f"test allows {bg.compressed_min_sigma_chroma:g} grey levels of noise (--compressed)"
             )
+        moved = self.background.moved
+        if moved is not None and moved.mean() >= _MOVED_NOTE_SHARE:
+            self.notes.append(moved_note(moved))
 
     @property
     def camera(self) -> Camera:

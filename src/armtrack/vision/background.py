@@ -131,6 +131,9 @@ class BackgroundModel:
     #: Whether the frames count as a compressed stream's (``options.compressed``; the chroma's
     #: floor then ``options.compressed_min_sigma_chroma``).
     chroma_compressed: bool = False
+    #: Where the picture changed while it was learned (:func:`moved_while_learning`), (H, W)
+    #: bool; None: nowhere.
+    moved: NDArray[np.bool_] | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -239,7 +242,30 @@ def build_model(
         averaged,
         chroma_sigma,
         bool(compressed),
+        moved_while_learning(var),
     )
+
+
+#: A learning frame's pixel changed (a person, a screen, the camera's exposure settling) where its
+#: luminance's spread over the frames is above this many grey levels or its chroma's above the
+#: next. A still scene's spread stays below about 12 (the 99th percentile of its pixels with a
+#: gain flicker of 5 % per frame; 5.5 with sensor noise of 6 grey levels, 3 under JPEG at
+#: quality 40); an arm moving at natural speed over the learning frames leaves 2.5 to 5 % of the
+#: 640x480 image above both (a development script, thirty-first session).
+_MOVED_LUMA = 15.0
+_MOVED_CHROMA = 6.0
+
+
+def moved_while_learning(var: NDArray[np.float64]) -> NDArray[np.bool_] | None:
+    """Where the picture changed while the background was learned, from the learning frames'
+    per-pixel variance of Y, Cr, Cb ((H, W, 3)): pixels whose spread is far above a still
+    scene's, in regions of 5x5 pixels at least (an opening drops a stray flickering edge).
+    There the model's spread is the change's, wide enough to take an arm for background.
+    None where nothing moved."""
+    spread = np.sqrt(np.maximum(var, 0.0))
+    moved = (spread[..., 0] > _MOVED_LUMA) | (np.maximum(spread[..., 1], spread[..., 2]) > _MOVED_CHROMA)
+    opened = cv2.morphologyEx(moved.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+    return opened.astype(bool) if opened.any() else None
 
 
 #: Fewer learning frames than this say nothing of frozen chroma (a few equal values by chance).
