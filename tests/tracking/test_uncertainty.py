@@ -177,3 +177,13 @@ def test_a_search_that_cannot_tell_a_mirror_image_apart_starts_the_track_in_doub
     clear = [found(20.0, JOINTS), found(25.0, mirror)]
     best = _best_found(clear, 10.0, 0.5, CAMERA)
     assert best is clear[1] and best[2].doubt == (0.0, 0.0)
+    # told the branches to keep (a search while tracking), the tie on the estimate's side of the
+    # forearm's branch point is taken, whichever hand is in front; a clearly better pose still wins
+    for kept in (JOINTS, mirror):
+        ties = [found(20.0, JOINTS), found(20.3, mirror)]
+        best = _best_found(ties, 10.0, 0.5, CAMERA, keep=kept)
+        assert best is not None and best[1] is kept
+        assert best[2].doubt == (0.0, 0.5)
+    clear = [found(20.0, JOINTS), found(25.0, mirror)]
+    best = _best_found(clear, 10.0, 0.5, CAMERA, keep=JOINTS)
+    assert best is clear[1]

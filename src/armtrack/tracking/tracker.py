@@ -175,6 +175,14 @@ class TrackerOptions:
     #: Found poses that explain within this many contour points of the best are ties, which the
     #: hand's place in front of the body breaks.
     tie_points: float = 0.5
+    #: A search while tracking (:attr:`redetect_support`) breaks its ties by the estimate's
+    #: branches rather than by the hand in front: the tie whose limbs lie on the sides of their
+    #: branch points that the predicted pose's do (:func:`branch_depths`), the hand in front
+    #: among equals; the track the search replaces has followed the arm through its branch
+    #: points, which the frame alone cannot tell. Thirty-first session: +0.6 ± 0.3 points of the
+    #: development set's windows at natural speed (+1.9 ± 1.1 whole), +0.1 ± 0.1 at 1/3 speed
+    #: (−0.8 ± 0.8 whole, one sequence); False is the hand in front, as before.
+    redetect_keeps_branch: bool = True
     #: How many of the best proposals of a search are refined (each with its mirror images).
     refine_proposals: int = 8
     #: Prior standard deviation of the angles around a found pose, rad.
@@ -747,7 +755,11 @@ class Tracker:
             # a replacement must explain clearly more than the estimate, mirror-image ties included
             floor = max(support * judged + opts.tie_points, opts.reacquire_points)
             redetected = _best_found(
-                [f for f in found or [] if f[0] >= floor], floor, opts.tie_points, self.camera
+                [f for f in found or [] if f[0] >= floor],
+                floor,
+                opts.tie_points,
+                self.camera,
+                keep=geom.joints if opts.redetect_keeps_branch else None,
             )
         self._since_mirror += 1
         mirrored = None
@@ -1413,12 +1425,19 @@ def _leave_out_ambiguous(
     )
 
 
-def _best_found(found: list[_Found], floor: float, tie_points: float, camera: Camera) -> _Found | None:
+def _best_found(
+    found: list[_Found],
+    floor: float,
+    tie_points: float,
+    camera: Camera,
+    keep: JointPositions | None = None,
+) -> _Found | None:
     """The found pose that explains the most contour points, if at least ``floor``.
 
     Mirror images explain the image alike: among the poses within ``tie_points`` of the best,
-    the one whose hand is farthest in front, where people use their hands. Its track starts
-    doubting the limbs that lie the other way in depth in another of those ties.
+    the one whose hand is farthest in front, where people use their hands; given ``keep``, the
+    one whose limbs lie on the most of ``keep``'s sides of their branch points first. Its track
+    starts doubting the limbs that lie the other way in depth in another of those ties.
     """
     if not found:
         return None
@@ -1426,7 +1445,14 @@ def _best_found(found: list[_Found], floor: float, tie_points: float, camera: Ca
     if top < floor:
         return None
     ties = [f for f in found if f[0] >= top - tie_points]
-    best = max(ties, key=lambda f: float(f[1].hand[0]))
+    sides = None if keep is None else [d > 0 for d in branch_depths(camera, keep)]
+
+    def kept(f: _Found) -> int:
+        if sides is None:
+            return 0
+        return sum((d > 0) == s for d, s in zip(branch_depths(camera, f[1]), sides, strict=True))
+
+    best = max(ties, key=lambda f: (kept(f), float(f[1].hand[0])))
     best[2].doubt = search_doubt(camera, best[1], [f[1] for f in ties if f is not best])
     return best
 
