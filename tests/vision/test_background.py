@@ -372,7 +372,7 @@ def test_moved_while_learning_finds_a_moving_arm_not_noise_flicker_or_a_codec():
         learner = BackgroundLearner()
         for f in frames:
             learner.add(f)
-        return moved_while_learning(learner._m2 / (learner.count - 1))
+        return moved_while_learning(np.sqrt(learner._m2 / (learner.count - 1)))
 
     small = {"width": 320, "height": 240, "hfov_deg": 65.0, "seconds": 3.0, "motion": "reach"}
     # the empty scene under a gain flicker of 5 % a frame with sensor noise of 6 grey levels, and

@@ -186,7 +186,8 @@ def build_model(
     if compressed:
         chroma_floor = max(chroma_floor, options.compressed_min_sigma_chroma)
     floors = np.array([options.min_sigma_luma, chroma_floor, chroma_floor])
-    sigma = np.maximum(np.sqrt(np.maximum(var, 0.0)), floors)
+    spread = np.sqrt(np.maximum(var, 0.0))
+    sigma = np.maximum(spread, floors)
     thresholds = np.array([options.t_luma, options.t_chroma, options.t_chroma])
     # |v - mean| <= T sigma  <=>  ceil(mean - T sigma) <= v <= floor(mean + T sigma) for integer v
     lo = np.clip(np.ceil(mean - thresholds * sigma), 0, 255).astype(np.uint8)
@@ -242,7 +243,7 @@ def build_model(
         averaged,
         chroma_sigma,
         bool(compressed),
-        moved_while_learning(var),
+        moved_while_learning(spread),
     )
 
 
@@ -256,13 +257,12 @@ _MOVED_LUMA = 15.0
 _MOVED_CHROMA = 6.0
 
 
-def moved_while_learning(var: NDArray[np.float64]) -> NDArray[np.bool_] | None:
+def moved_while_learning(spread: NDArray[np.float64]) -> NDArray[np.bool_] | None:
     """Where the picture changed while the background was learned, from the learning frames'
-    per-pixel variance of Y, Cr, Cb ((H, W, 3)): pixels whose spread is far above a still
-    scene's, in regions of 5x5 pixels at least (an opening drops a stray flickering edge).
-    There the model's spread is the change's, wide enough to take an arm for background.
-    None where nothing moved."""
-    spread = np.sqrt(np.maximum(var, 0.0))
+    per-pixel standard deviation of Y, Cr, Cb ((H, W, 3), before the noise floors): pixels
+    whose spread is far above a still scene's, in regions of 5x5 pixels at least (an opening
+    drops a stray flickering edge). There the model's spread is the change's, wide enough to
+    take an arm for background. None where nothing moved."""
     moved = (spread[..., 0] > _MOVED_LUMA) | (np.maximum(spread[..., 1], spread[..., 2]) > _MOVED_CHROMA)
     opened = cv2.morphologyEx(moved.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
     return opened.astype(bool) if opened.any() else None
