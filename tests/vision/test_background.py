@@ -327,10 +327,7 @@ def test_white_balance_and_exposure_are_undone_per_channel():
     base, frames = _frames(rng, noise=2.0)
     base[:, :, 0] += np.linspace(50, 0, base.shape[0])[:, None]  # and a blue ramp down the scene
     frames = [np.clip(base + rng.normal(0, 2.0, base.shape), 0, 255).astype(np.uint8) for _ in range(40)]
-    learner = BackgroundLearner()
-    for f in frames:
-        learner.add(f)
-    model = learner.model(BackgroundOptions())
+    model = _learned(frames)
     # the background's colours as the frames had them (its mean is of Y, Cr, Cb)
     grid = model._grid
     np.testing.assert_allclose(
@@ -359,20 +356,16 @@ def test_white_balance_and_exposure_are_undone_per_channel():
     assert fg.mask[~person].mean() < 0.01
     assert fg.mask[person].mean() > 0.95
 
-    one = classify(learner.model(BackgroundOptions(white_balance=False)), frame)
+    one = classify(_learned(frames, BackgroundOptions(white_balance=False)), frame)
     assert one.gains == pytest.approx([one.gain] * 3)
     assert one.mask[~person].mean() > 0.2
 
 
 def test_moved_while_learning_finds_a_moving_arm_not_noise_flicker_or_a_codec():
     from armtrack.synth.sequence import SynthOptions, make_sequence
-    from armtrack.vision.background import moved_while_learning
 
     def moved(frames):
-        learner = BackgroundLearner()
-        for f in frames:
-            learner.add(f)
-        return moved_while_learning(np.sqrt(learner._m2 / (learner.count - 1)))
+        return _learned(frames).moved  # moved_while_learning, as the model is built
 
     small = {"width": 320, "height": 240, "hfov_deg": 65.0, "seconds": 3.0, "motion": "reach"}
     # the empty scene under a gain flicker of 5 % a frame with sensor noise of 6 grey levels, and
