@@ -58,25 +58,31 @@ def main() -> None:
         print(json.dumps(dict(results), indent=1))
         return
     print(
-        "| sequence | hand RMS (cm) | LOS max (%) | LOS p95 (%) | tracked | first loss (s) "
-        "| repeatability (cm) |"
+        "| sequence | hand RMS (cm) | LOS max (%) | LOS p95 (%) | tracked | hand in view | tracked in view "
+        "| first loss (s) | repeatability (cm) |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 
     def cell(v: object, scale: float = 1.0, fmt: str = "{:.1f}") -> str:
         return "never" if v is None else fmt.format(float(v) * scale)  # type: ignore[arg-type]
+
+    def pct(v: object) -> str:
+        return "-" if v is None else f"{100 * float(v):.0f} %"  # type: ignore[arg-type]
 
     for name, d in results:
         rep = d.get("repeatability_std_m")
         print(
             f"| {name} | {cell(d['hand_rms_m'], 100)} | {cell(d['los_max_pct'])} | {cell(d['los_p95_pct'])} "
-            f"| {cell(d['tracked_share'], 100, '{:.0f} %')} | {cell(d['time_to_first_loss_s'])} "
+            f"| {pct(d['tracked_share'])} | {pct(d['hand_in_view_share'])} "
+            f"| {pct(d['tracked_in_view_share'])} | {cell(d['time_to_first_loss_s'])} "
             f"| {'-' if rep is None else cell(rep, 100)} |"
         )
     shares = [float(d["tracked_share"]) for _, d in results]  # type: ignore[arg-type]
     no_loss = sum(d["time_to_first_loss_s"] is None for _, d in results)
+    seen = [d["tracked_in_view_share"] for _, d in results if d["tracked_in_view_share"] is not None]
     print(
-        f"\nmean tracked share {sum(shares) / len(shares):.1%}; "
+        f"\nmean tracked share {sum(shares) / len(shares):.1%} "
+        f"({sum(seen) / max(len(seen), 1):.1%} of the frames with the hand in view); "
         f"no loss in {no_loss} of {len(results)} sequences"
     )
 

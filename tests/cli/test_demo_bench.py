@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from pathlib import Path
@@ -153,6 +154,24 @@ def test_sweep_holds_everywhere_and_no_rms() -> None:
     assert "holds at every speed swept (up to 2x)" in format_sweep(rows)
 
 
+def test_sweep_pools_the_frames_with_the_hand_in_view() -> None:
+    a = dataclasses.replace(_r("a", 1.0, 0.5, 0.1, 0.2), hand_in_view_share=0.5, tracked_in_view_share=1.0)
+    b = dataclasses.replace(
+        _r("b", 1.0, 0.9, 0.5, 0.05, n=300), hand_in_view_share=1.0, tracked_in_view_share=0.9
+    )
+    (row,) = aggregate([a, b])
+    # 50 + 300 of the 400 frames in view, 50 + 270 of them tracked
+    assert row.hand_in_view_share == pytest.approx(350 / 400)
+    assert row.tracked_in_view_share == pytest.approx(320 / 350)
+    assert row.tracked_share == pytest.approx(320 / 400)
+    assert "87.5 %" in format_sweep([row]) and "91.4 %" in format_sweep([row])
+    # a result without them (an older sweep's JSON) leaves the row's unknown
+    (row,) = aggregate([a, _r("c", 1.0, 1.0, None, 0.01)])
+    assert row.hand_in_view_share is None and row.tracked_in_view_share is None
+    (row,) = aggregate([dataclasses.replace(a, hand_in_view_share=0.0, tracked_in_view_share=None)])
+    assert row.hand_in_view_share == 0.0 and row.tracked_in_view_share is None
+
+
 def test_parse_speeds() -> None:
     assert parse_speeds("1, 1/3,0.5,1") == pytest.approx((1 / 3, 0.5, 1.0))
     with pytest.raises(UserError, match="positive"):
@@ -192,6 +211,9 @@ def test_quick_sweep_json_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture
     row = d["speeds"][0]
     shares = [s["tracked_share"] for s in d["sequences"]]
     assert row["tracked_share"] == pytest.approx(sum(shares) / 3)
+    seen = [s["hand_in_view_share"] for s in d["sequences"]]
+    assert row["hand_in_view_share"] == pytest.approx(sum(seen) / 3)
+    assert 0.0 <= row["tracked_in_view_share"] <= 1.0
     assert row["fails"] == (row["no_loss_share"] < 0.5 or row["tracked_share"] < 0.9)
     assert d["first_failing_speed"] == (1.0 if row["fails"] else None)
     assert plot.stat().st_size > 10_000 and plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -207,8 +229,9 @@ def test_sweep_without_mocap_says_so(tmp_path: Path, capsys: pytest.CaptureFixtu
     cap = capsys.readouterr()
     assert "no mocap clips" in cap.err and "sweeping the reaches only" in cap.err
     assert "robustness sweep over 1 sequences: reach-0" in cap.out
-    row = re.search(r"^2x\s+1\s+([0-9.]+) %\s+(0|100) %", cap.out, re.M)
-    assert row is not None and 0.0 <= float(row.group(1)) <= 100.0
+    # tracked, hand in view, tracked in view, no loss
+    row = re.search(r"^2x\s+1\s+([0-9.]+) %\s+([0-9.]+) %\s+([0-9.]+) %\s+(0|100) %", cap.out, re.M)
+    assert row is not None and all(0.0 <= float(row.group(k)) <= 100.0 for k in (1, 2, 3))
 
 
 def test_sweep_plot_path_is_checked_before_the_sweep(

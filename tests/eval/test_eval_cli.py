@@ -14,7 +14,8 @@ from armtrack.cli.main import main
 KEYS = {
     "n_frames", "fps", "duration_s", "hand_rms_m", "hand_median_m", "hand_max_m", "elbow_rms_m",
     "elbow_median_m", "elbow_max_m", "los_max_pct", "los_p95_pct", "los_mean_pct", "camera_to_shoulder_m",
-    "loss_threshold_m", "tracked_share", "status_tracking_share", "status_lost_share",
+    "loss_threshold_m", "tracked_share", "hand_in_view_share", "tracked_in_view_share",
+    "status_tracking_share", "status_lost_share",
     "time_to_first_loss_s", "loss_episodes", "longest_recovery_s",
     "longest_recovery_in_view_s", "lost_at_end", "marks",
     "repeatability_std_m", "jitter_std_m", "jitter_std_axes_m",

@@ -127,6 +127,12 @@ def test_recovery_in_view_leaves_out_the_time_the_hand_is_out_of_view(seq: Seq):
     assert ev.loss_episodes == 3 and not ev.lost_at_end
     assert ev.longest_recovery_s == pytest.approx(60 / FPS, abs=1e-5)
     assert ev.longest_recovery_in_view_s == pytest.approx(30 / FPS, abs=1e-5)
+    # 40 frames out of view, 30 of them in the first episode and 10 in the second: of the
+    # frames in view, the episodes' other 30 and 5 are not tracked
+    n = ev.n_frames
+    assert ev.hand_in_view_share == pytest.approx(1.0 - 40 / n, abs=1e-12)
+    assert ev.tracked_in_view_share == pytest.approx(1.0 - 35 / (n - 40), abs=1e-12)
+    assert ev.tracked_share == pytest.approx(1.0 - 75 / n, abs=1e-12)
     # without the first episode, the longest is the third's 5 frames: the second, tracked on
     # its first frame back in view, recovered in 0 s
     track[100:160] = hand[100:160]
@@ -137,6 +143,10 @@ def test_recovery_in_view_leaves_out_the_time_the_hand_is_out_of_view(seq: Seq):
     track[400:405] = hand[400:405]
     ev = score(dataclasses.replace(moved, truth_hand_world=hand, track_hand_world=track), setup)
     assert ev.loss_episodes == 1 and ev.longest_recovery_in_view_s == pytest.approx(10 / FPS, abs=1e-5)
+    # never in view: nothing to score the frames in view by
+    hand[:] = behind
+    ev = score(dataclasses.replace(moved, truth_hand_world=hand, track_hand_world=hand), setup)
+    assert ev.hand_in_view_share == 0.0 and ev.tracked_in_view_share is None and ev.tracked_share == 1.0
 
 
 def test_lost_at_end_has_no_recovery(seq: Seq, tmp_path):

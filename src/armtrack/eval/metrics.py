@@ -21,6 +21,11 @@ of the truth's ``time_s``. With ``e_hand = track_hand - truth_hand`` (world fram
     The share of scored frames with ``|e_hand| < loss_threshold_m`` (10 cm), whatever the
     tracker's status. ``status_tracking_share`` and ``status_lost_share``: the share of scored
     frames whose track status is ``tracking`` / ``lost`` (None if the track has no status).
+``hand_in_view_share``, ``tracked_in_view_share``
+    The share of scored frames whose truth hand tip is in the image (:meth:`Camera.in_image`),
+    and the tracked share over those frames alone (None if there are none): where the hand is
+    out of view a tracker can only guess, so ``tracked_share`` can reach no more than the first
+    by seeing, and the second tells how well it does on the frames it can see.
 ``time_to_first_loss_s``
     Time from the first scored frame to the first scored frame that is not tracked (None if
     none is). A *loss episode* is a run of consecutive scored frames that are not tracked;
@@ -239,6 +244,8 @@ class Evaluation:
     camera_to_shoulder_m: float
     loss_threshold_m: float
     tracked_share: float
+    hand_in_view_share: float
+    tracked_in_view_share: float | None
     status_tracking_share: float | None
     status_lost_share: float | None
     time_to_first_loss_s: float | None
@@ -547,13 +554,13 @@ def score(aligned: Aligned, setup: Setup, *, options: EvalOptions | None = None)
         status_tracking = float(np.mean(status == "tracking"))
         status_lost = float(np.mean(status == "lost"))
 
+    in_view = setup.camera.in_image(aligned.truth_hand_world)
     starts, ends = _runs(~err.tracked)
     recovered = ends < n
     first_loss = float(t[starts[0]] - t[0]) if len(starts) else None
     recovery = t[ends[recovered]] - t[starts[recovered]]
     longest_recovery = float(np.max(recovery)) if len(recovery) else None
     # each frame's time until the next, counted only where the hand tip is in view
-    in_view = setup.camera.in_image(aligned.truth_hand_world)
     seen_s = np.concatenate([np.diff(t), [0.0]]) * in_view
     in_view_recovery = [
         float(np.sum(seen_s[s:e])) for s, e in zip(starts[recovered], ends[recovered], strict=True)
@@ -582,6 +589,8 @@ def score(aligned: Aligned, setup: Setup, *, options: EvalOptions | None = None)
         camera_to_shoulder_m=camera_to_shoulder_m(setup),
         loss_threshold_m=options.loss_threshold_m,
         tracked_share=float(np.mean(err.tracked)),
+        hand_in_view_share=float(np.mean(in_view)),
+        tracked_in_view_share=float(np.mean(err.tracked[in_view])) if in_view.any() else None,
         status_tracking_share=status_tracking,
         status_lost_share=status_lost,
         time_to_first_loss_s=first_loss,

@@ -44,6 +44,12 @@ def format_table(ev: Evaluation, *, track_path: str | Path | None = None) -> str
         ("  mean, signed (+ = too far)", _pct(ev.los_mean_pct), ""),
         (f"tracked (hand error < {thr})", _pct(100 * ev.tracked_share), ""),
         (
+            "  hand in view / tracked while in view",
+            f"{_pct(100 * ev.hand_in_view_share)} / "
+            + ("-" if ev.tracked_in_view_share is None else _pct(100 * ev.tracked_in_view_share)),
+            "",
+        ),
+        (
             "status tracking / lost",
             "-"
             if ev.status_tracking_share is None or ev.status_lost_share is None

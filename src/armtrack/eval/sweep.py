@@ -5,6 +5,10 @@ minimum-jerk reaches are rendered, tracked and scored. Per speed, over the seque
 
 ``tracked_share``
     The share of all scored frames whose hand-tip error is under 10 cm (pooled over frames).
+``hand_in_view_share``, ``tracked_in_view_share``
+    The share of all scored frames whose true hand tip is in the image, and the tracked share
+    over those frames alone (pooled likewise): where the hand is out of view the tracker can only
+    guess, so the first bounds ``tracked_share`` as far as seeing goes.
 ``no_loss_share``
     The share of sequences with no such loss at all (``time_to_first_loss_s`` is None).
 ``hand_rms_median_m``
@@ -70,6 +74,8 @@ class SeqResult:
     los_p95_pct: float | None
     status_lost_share: float | None
     wall_s: float = 0.0
+    hand_in_view_share: float | None = None
+    tracked_in_view_share: float | None = None
 
     @property
     def no_loss(self) -> bool:
@@ -86,6 +92,8 @@ class SpeedRow:
     no_loss_share: float
     hand_rms_median_m: float | None
     fails: bool
+    hand_in_view_share: float | None = None
+    tracked_in_view_share: float | None = None
 
 
 def parse_factor(text: str) -> float:
@@ -173,6 +181,8 @@ def run_job(job: SweepJob, tracker_options: TrackerOptions | None = None) -> Seq
         los_p95_pct=ev.los_p95_pct if math.isfinite(ev.los_p95_pct) else None,
         status_lost_share=ev.status_lost_share,
         wall_s=time.perf_counter() - t0,
+        hand_in_view_share=ev.hand_in_view_share,
+        tracked_in_view_share=ev.tracked_in_view_share,
     )
 
 
@@ -233,8 +243,23 @@ def aggregate(
         errors = [r.hand_rms_m for r in group if r.hand_rms_m is not None and math.isfinite(r.hand_rms_m)]
         rms = float(np.median(errors)) if errors else None
         fails = no_loss < min_no_loss_share or tracked < min_tracked_share
-        rows.append(SpeedRow(speed, len(group), tracked, no_loss, rms, fails))
+        in_view, tracked_in_view = _in_view(group)
+        rows.append(SpeedRow(speed, len(group), tracked, no_loss, rms, fails, in_view, tracked_in_view))
     return rows
+
+
+def _in_view(group: Sequence[SeqResult]) -> tuple[float | None, float | None]:
+    """The share of the group's frames with the hand in view and the tracked share over them,
+    pooled over frames (None where a sequence's result lacks them, or no frame is in view)."""
+    if any(r.hand_in_view_share is None for r in group):
+        return None, None
+    seen = np.array([r.n_frames * (r.hand_in_view_share or 0.0) for r in group])
+    total = float(sum(r.n_frames for r in group))
+    share = float(seen.sum() / total) if total > 0 else None
+    if not seen.sum() > 0:
+        return share, None
+    tracked = np.array([r.tracked_in_view_share or 0.0 for r in group])
+    return share, float(np.sum(tracked * seen) / seen.sum())
 
 
 def first_failing_speed(rows: Iterable[SpeedRow]) -> float | None:
@@ -251,24 +276,27 @@ def format_sweep(
     rows: Sequence[SpeedRow], *, sequences: Sequence[str] = (), wall_s: float | None = None
 ) -> str:
     """The sweep as an aligned plain-text table, with the first failing speed beside the paper's 1/3."""
-    head = ("speed", "sequences", "tracked (<10 cm)", "no loss", "hand RMS (median)", "")
+    head = ("speed", "sequences", "tracked (<10 cm)", "hand in view", "tracked in view", "no loss",
+            "hand RMS (median)", "")  # fmt: skip
     body = [
         (
             f"{_speed_label(r.speed)}x",
             str(r.n_sequences),
             f"{100 * r.tracked_share:.1f} %",
+            _share(r.hand_in_view_share),
+            _share(r.tracked_in_view_share),
             f"{100 * r.no_loss_share:.0f} %",
             "-" if r.hand_rms_median_m is None else f"{100 * r.hand_rms_median_m:.2f} cm",
             "FAILS" if r.fails else "",
         )
         for r in rows
     ]
-    widths = [max(len(head[k]), *(len(b[k]) for b in body)) if body else len(head[k]) for k in range(6)]
+    widths = [max(len(h), *(len(b[k]) for b in body)) if body else len(h) for k, h in enumerate(head)]
     lines = []
     if sequences:
         lines.append(f"robustness sweep over {len(sequences)} sequences: {', '.join(sequences)}")
     lines.append("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip())
-    lines.append("  ".join("-" * w for w in widths[:5]))
+    lines.append("  ".join("-" * w for w in widths[:-1]))
     lines += ["  ".join(c.ljust(w) for c, w in zip(b, widths, strict=True)).rstrip() for b in body]
     fail = first_failing_speed(rows)
     top = max((r.speed for r in rows), default=float("nan"))
@@ -285,6 +313,10 @@ def format_sweep(
     if wall_s is not None:
         lines.append(f"sweep took {wall_s:.0f} s")
     return "\n".join(lines)
+
+
+def _share(value: float | None) -> str:
+    return "-" if value is None else f"{100 * value:.1f} %"
 
 
 def sweep_to_dict(
@@ -323,6 +355,10 @@ def plot_sweep(rows: Sequence[SpeedRow], path: str | Path) -> Path:
     fig, (ax0, ax1) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.6))
     ax0.plot(speeds, tracked, "o-", label="frames tracked (hand error < 10 cm)")
     ax0.plot(speeds, no_loss, "s--", label="sequences with no loss")
+    in_view = [r.tracked_in_view_share for r in rows]
+    if all(v is not None for v in in_view):
+        seen = np.array([100 * (v or 0.0) for v in in_view])
+        ax0.plot(speeds, seen, "^:", color="C0", label="frames tracked of those with the hand in view")
     ax0.axhline(100 * MIN_TRACKED_SHARE, color="grey", lw=0.8, ls=":")
     ax0.set_ylabel("share, %")
     ax0.set_ylim(-3, 103)
