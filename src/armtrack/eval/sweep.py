@@ -362,7 +362,7 @@ def plot_sweep(rows: Sequence[SpeedRow], path: str | Path) -> Path:
     ax0.axhline(100 * MIN_TRACKED_SHARE, color="grey", lw=0.8, ls=":")
     ax0.set_ylabel("share, %")
     ax0.set_ylim(-3, 103)
-    ax0.legend(loc="best", fontsize=8)
+    ax0.legend(loc="upper right", fontsize=8)
     ax1.plot(speeds, rms, "o-", color="C3")
     ax1.set_ylabel("hand-tip RMS error, cm\n(median over sequences)")
     ax1.set_xlabel("speed factor (1 = natural speed)")
