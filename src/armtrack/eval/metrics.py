@@ -24,8 +24,8 @@ of the truth's ``time_s``. With ``e_hand = track_hand - truth_hand`` (world fram
 ``hand_in_view_share``, ``tracked_in_view_share``
     The share of scored frames whose truth hand tip is in the image (:meth:`Camera.in_image`),
     and the tracked share over those frames alone (None if there are none): where the hand is
-    out of view a tracker can only guess, so ``tracked_share`` can reach no more than the first
-    by seeing, and the second tells how well it does on the frames it can see.
+    out of view a tracker can only carry the forearm on from what it sees of it, and the second
+    tells how well it does on the frames where it can see the hand.
 ``time_to_first_loss_s``
     Time from the first scored frame to the first scored frame that is not tracked (None if
     none is). A *loss episode* is a run of consecutive scored frames that are not tracked;

@@ -8,7 +8,7 @@ minimum-jerk reaches are rendered, tracked and scored. Per speed, over the seque
 ``hand_in_view_share``, ``tracked_in_view_share``
     The share of all scored frames whose true hand tip is in the image, and the tracked share
     over those frames alone (pooled likewise): where the hand is out of view the tracker can only
-    guess, so the first bounds ``tracked_share`` as far as seeing goes.
+    carry the forearm on from what it sees of it.
 ``no_loss_share``
     The share of sequences with no such loss at all (``time_to_first_loss_s`` is None).
 ``hand_rms_median_m``
