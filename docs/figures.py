@@ -80,9 +80,10 @@ def main() -> None:
     shares = [float(d["tracked_share"]) for _, d in results]  # type: ignore[arg-type]
     no_loss = sum(d["time_to_first_loss_s"] is None for _, d in results)
     seen = [d["tracked_in_view_share"] for _, d in results if d["tracked_in_view_share"] is not None]
+    in_view = f"{sum(seen) / len(seen):.1%}" if seen else "-"
     print(
         f"\nmean tracked share {sum(shares) / len(shares):.1%} "
-        f"({sum(seen) / max(len(seen), 1):.1%} of the frames with the hand in view); "
+        f"({in_view} of the frames with the hand in view, mean over sequences); "
         f"no loss in {no_loss} of {len(results)} sequences"
     )
 

@@ -106,7 +106,7 @@ def test_bench_refuses_the_other_modes_options(capsys: pytest.CaptureFixture[str
 def _r(
     name: str, speed: float, share: float, loss_at: float | None, rms: float | None, n: int = 100
 ) -> SeqResult:
-    return SeqResult(name, speed, n, share, loss_at, rms, None, None)
+    return SeqResult(name, speed, n, share, loss_at, rms, None, None, 1.0, share)  # the hand always in view
 
 
 def test_sweep_aggregation_and_first_failing_speed() -> None:
@@ -155,21 +155,22 @@ def test_sweep_holds_everywhere_and_no_rms() -> None:
 
 
 def test_sweep_pools_the_frames_with_the_hand_in_view() -> None:
-    a = dataclasses.replace(_r("a", 1.0, 0.5, 0.1, 0.2), hand_in_view_share=0.5, tracked_in_view_share=1.0)
+    # a: 50 of 100 frames in view, all tracked, and 10 of the other 50 tracked as well
+    a = dataclasses.replace(_r("a", 1.0, 0.6, 0.1, 0.2), hand_in_view_share=0.5, tracked_in_view_share=1.0)
     b = dataclasses.replace(
         _r("b", 1.0, 0.9, 0.5, 0.05, n=300), hand_in_view_share=1.0, tracked_in_view_share=0.9
     )
     (row,) = aggregate([a, b])
-    # 50 + 300 of the 400 frames in view, 50 + 270 of them tracked
+    # 50 + 300 of the 400 frames in view, 50 + 270 of them tracked (not the 60 + 270 tracked in all)
     assert row.hand_in_view_share == pytest.approx(350 / 400)
     assert row.tracked_in_view_share == pytest.approx(320 / 350)
-    assert row.tracked_share == pytest.approx(320 / 400)
-    assert "87.5 %" in format_sweep([row]) and "91.4 %" in format_sweep([row])
-    # a result without them (an older sweep's JSON) leaves the row's unknown
-    (row,) = aggregate([a, _r("c", 1.0, 1.0, None, 0.01)])
-    assert row.hand_in_view_share is None and row.tracked_in_view_share is None
+    assert row.tracked_share == pytest.approx(330 / 400)
+    table = format_sweep([row])
+    assert re.search(r"^1x\s+2\s+82\.5 %\s+87\.5 %\s+91\.4 %\s", table, re.M)
+    # no frame in view: nothing to pool the tracked share over
     (row,) = aggregate([dataclasses.replace(a, hand_in_view_share=0.0, tracked_in_view_share=None)])
     assert row.hand_in_view_share == 0.0 and row.tracked_in_view_share is None
+    assert re.search(r"^1x\s+1\s+60\.0 %\s+0\.0 %\s+-\s", format_sweep([row]), re.M)
 
 
 def test_parse_speeds() -> None:
@@ -211,9 +212,14 @@ def test_quick_sweep_json_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture
     row = d["speeds"][0]
     shares = [s["tracked_share"] for s in d["sequences"]]
     assert row["tracked_share"] == pytest.approx(sum(shares) / 3)
-    seen = [s["hand_in_view_share"] for s in d["sequences"]]
-    assert row["hand_in_view_share"] == pytest.approx(sum(seen) / 3)
-    assert 0.0 <= row["tracked_in_view_share"] <= 1.0
+    # pooled over frames, as the tracked share is
+    seen = [s["n_frames"] * s["hand_in_view_share"] for s in d["sequences"]]
+    frames = sum(s["n_frames"] for s in d["sequences"])
+    assert row["hand_in_view_share"] == pytest.approx(sum(seen) / frames)
+    seen_tracked = [
+        n * s["tracked_in_view_share"] for n, s in zip(seen, d["sequences"], strict=True) if n > 0
+    ]
+    assert row["tracked_in_view_share"] == pytest.approx(sum(seen_tracked) / sum(seen))
     assert row["fails"] == (row["no_loss_share"] < 0.5 or row["tracked_share"] < 0.9)
     assert d["first_failing_speed"] == (1.0 if row["fails"] else None)
     assert plot.stat().st_size > 10_000 and plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

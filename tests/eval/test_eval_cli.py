@@ -63,6 +63,9 @@ def test_table_and_truth_setup_options(seq: Seq, tmp_path, capsys):
     assert los.rstrip().endswith("8 %")
     tracked = next(line for line in lines if line.startswith("tracked (hand error < 10 cm)"))
     assert f"{100 * (1 - 30 / 720):.2f} %" in tracked
+    # the test sequence keeps the hand in view throughout
+    in_view = next(line for line in lines if line.strip().startswith("hand in view / tracked while in view"))
+    assert in_view.rstrip().endswith(f"100.00 % / {100 * (1 - 30 / 720):.2f} %")
     first = next(line for line in lines if line.startswith("time to first loss"))
     assert f"{90 / 30:.2f} s" in first
     rc2, out2, _ = _run(

@@ -149,6 +149,26 @@ def test_recovery_in_view_leaves_out_the_time_the_hand_is_out_of_view(seq: Seq):
     assert ev.hand_in_view_share == 0.0 and ev.tracked_in_view_share is None and ev.tracked_share == 1.0
 
 
+def test_the_frames_with_the_hand_in_view_are_scored_apart(seq: Seq):
+    setup = load_setup(seq.dir / "setup.toml")
+    aligned = align(read_table(seq.dir / "truth.csv"), read_table(seq.dir / "truth.csv"), setup)
+    camera = setup.camera
+    behind = camera.position + (camera.position - setup.arm.shoulder)  # behind the camera
+    hand = aligned.truth_hand_world.copy()
+    track = hand.copy()
+    hand[0:20] = behind  # out of view, and tracked there (the track is on the truth)
+    track[0:20] = behind
+    hand[300:310] = behind  # out of view and not tracked
+    track[100:110] += [0.0, 0.15, 0.0]  # in view and not tracked
+    ev = score(dataclasses.replace(aligned, truth_hand_world=hand, track_hand_world=track), setup)
+    n = ev.n_frames
+    assert ev.hand_in_view_share == pytest.approx(1.0 - 30 / n, abs=1e-12)
+    # of the n - 30 frames in view, 10 are not tracked (not the tracked share over the share in
+    # view, which counts the 20 frames tracked out of view)
+    assert ev.tracked_in_view_share == pytest.approx(1.0 - 10 / (n - 30), abs=1e-12)
+    assert ev.tracked_share == pytest.approx(1.0 - 20 / n, abs=1e-12)
+
+
 def test_lost_at_end_has_no_recovery(seq: Seq, tmp_path):
     hand = seq.hand.copy()
     hand[-20:] += [0.0, 0.0, 0.12]

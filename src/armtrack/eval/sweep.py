@@ -73,9 +73,9 @@ class SeqResult:
     hand_rms_m: float | None
     los_p95_pct: float | None
     status_lost_share: float | None
+    hand_in_view_share: float
+    tracked_in_view_share: float | None
     wall_s: float = 0.0
-    hand_in_view_share: float | None = None
-    tracked_in_view_share: float | None = None
 
     @property
     def no_loss(self) -> bool:
@@ -91,9 +91,9 @@ class SpeedRow:
     tracked_share: float
     no_loss_share: float
     hand_rms_median_m: float | None
+    hand_in_view_share: float
+    tracked_in_view_share: float | None
     fails: bool
-    hand_in_view_share: float | None = None
-    tracked_in_view_share: float | None = None
 
 
 def parse_factor(text: str) -> float:
@@ -180,9 +180,9 @@ def run_job(job: SweepJob, tracker_options: TrackerOptions | None = None) -> Seq
         hand_rms_m=ev.hand_rms_m if math.isfinite(ev.hand_rms_m) else None,
         los_p95_pct=ev.los_p95_pct if math.isfinite(ev.los_p95_pct) else None,
         status_lost_share=ev.status_lost_share,
-        wall_s=time.perf_counter() - t0,
         hand_in_view_share=ev.hand_in_view_share,
         tracked_in_view_share=ev.tracked_in_view_share,
+        wall_s=time.perf_counter() - t0,
     )
 
 
@@ -243,23 +243,13 @@ def aggregate(
         errors = [r.hand_rms_m for r in group if r.hand_rms_m is not None and math.isfinite(r.hand_rms_m)]
         rms = float(np.median(errors)) if errors else None
         fails = no_loss < min_no_loss_share or tracked < min_tracked_share
-        in_view, tracked_in_view = _in_view(group)
-        rows.append(SpeedRow(speed, len(group), tracked, no_loss, rms, fails, in_view, tracked_in_view))
+        # the frames with the hand in view, and the tracked share over them, pooled likewise
+        seen = frames * np.array([r.hand_in_view_share for r in group], dtype=float)
+        in_view = float(np.sum(seen) / np.sum(frames)) if np.sum(frames) > 0 else 0.0
+        seen_tracked = [s * (r.tracked_in_view_share or 0.0) for s, r in zip(seen, group, strict=True)]
+        tracked_in_view = float(np.sum(seen_tracked) / np.sum(seen)) if np.sum(seen) > 0 else None
+        rows.append(SpeedRow(speed, len(group), tracked, no_loss, rms, in_view, tracked_in_view, fails))
     return rows
-
-
-def _in_view(group: Sequence[SeqResult]) -> tuple[float | None, float | None]:
-    """The share of the group's frames with the hand in view and the tracked share over them,
-    pooled over frames (None where a sequence's result lacks them, or no frame is in view)."""
-    if any(r.hand_in_view_share is None for r in group):
-        return None, None
-    seen = np.array([r.n_frames * (r.hand_in_view_share or 0.0) for r in group])
-    total = float(sum(r.n_frames for r in group))
-    share = float(seen.sum() / total) if total > 0 else None
-    if not seen.sum() > 0:
-        return share, None
-    tracked = np.array([r.tracked_in_view_share or 0.0 for r in group])
-    return share, float(np.sum(tracked * seen) / seen.sum())
 
 
 def first_failing_speed(rows: Iterable[SpeedRow]) -> float | None:
@@ -276,15 +266,23 @@ def format_sweep(
     rows: Sequence[SpeedRow], *, sequences: Sequence[str] = (), wall_s: float | None = None
 ) -> str:
     """The sweep as an aligned plain-text table, with the first failing speed beside the paper's 1/3."""
-    head = ("speed", "sequences", "tracked (<10 cm)", "hand in view", "tracked in view", "no loss",
-            "hand RMS (median)", "")  # fmt: skip
+    head = (
+        "speed",
+        "sequences",
+        "tracked (<10 cm)",
+        "hand in view",
+        "tracked in view",
+        "no loss",
+        "hand RMS (median)",
+        "",
+    )
     body = [
         (
             f"{_speed_label(r.speed)}x",
             str(r.n_sequences),
             f"{100 * r.tracked_share:.1f} %",
-            _share(r.hand_in_view_share),
-            _share(r.tracked_in_view_share),
+            f"{100 * r.hand_in_view_share:.1f} %",
+            "-" if r.tracked_in_view_share is None else f"{100 * r.tracked_in_view_share:.1f} %",
             f"{100 * r.no_loss_share:.0f} %",
             "-" if r.hand_rms_median_m is None else f"{100 * r.hand_rms_median_m:.2f} cm",
             "FAILS" if r.fails else "",
@@ -313,10 +311,6 @@ def format_sweep(
     if wall_s is not None:
         lines.append(f"sweep took {wall_s:.0f} s")
     return "\n".join(lines)
-
-
-def _share(value: float | None) -> str:
-    return "-" if value is None else f"{100 * value:.1f} %"
 
 
 def sweep_to_dict(
@@ -355,13 +349,15 @@ def plot_sweep(rows: Sequence[SpeedRow], path: str | Path) -> Path:
     fig, (ax0, ax1) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.6))
     ax0.plot(speeds, tracked, "o-", label="frames tracked (hand error < 10 cm)")
     ax0.plot(speeds, no_loss, "s--", label="sequences with no loss")
-    in_view = [r.tracked_in_view_share for r in rows]
-    if all(v is not None for v in in_view):
-        seen = np.array([100 * (v or 0.0) for v in in_view])
-        ax0.plot(speeds, seen, "^:", color="C0", label="frames tracked of those with the hand in view")
+    seen = np.array(
+        [np.nan if r.tracked_in_view_share is None else 100 * r.tracked_in_view_share for r in rows]
+    )
+    ax0.plot(speeds, seen, "^:", color="C0", label="frames tracked of those with the hand in view")
     ax0.axhline(100 * MIN_TRACKED_SHARE, color="grey", lw=0.8, ls=":")
     ax0.set_ylabel("share, %")
-    ax0.set_ylim(-3, 103)
+    # room above 100 % for the legend, clear of the lines
+    ax0.set_ylim(-3, 135)
+    ax0.set_yticks([0, 20, 40, 60, 80, 100])
     ax0.legend(loc="upper right", fontsize=8)
     ax1.plot(speeds, rms, "o-", color="C3")
     ax1.set_ylabel("hand-tip RMS error, cm\n(median over sequences)")
