@@ -9,7 +9,8 @@ the tracked share, the hand-tip RMS error and how many sequences had no loss. Th
 render the scene as the first does but tell the tracker a setup as a user might measure it,
 off by the row's amounts (``armtrack.eval.setup_error``). ``--option name=value`` sets a
 ``TrackerOptions`` field, as in ``devset.py``; ``--only TEXT`` keeps the conditions whose name
-contains it (the first row is always kept, to compare with).
+contains it, ``--skip TEXT`` leaves out those whose name does (``--skip setup:`` runs all but the
+setup rows; the first row is always kept, to compare with).
 """
 
 from __future__ import annotations
@@ -83,9 +84,14 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="print the per-sequence figures as JSON")
     ap.add_argument("--option", action="append", default=[], help="a TrackerOptions field, name=value")
     ap.add_argument("--only", default="", help="only the conditions whose name contains this")
+    ap.add_argument("--skip", default=None, help="leave out the conditions whose name contains this")
     args = ap.parse_args()
     tracker_options(args.option)  # a bad option fails here, not in every worker
-    chosen = [ci for ci, (name, _, _) in enumerate(CONDITIONS) if ci == 0 or args.only in name]
+    chosen = [
+        ci
+        for ci, (name, _, _) in enumerate(CONDITIONS)
+        if ci == 0 or (args.only in name and (args.skip is None or args.skip not in name))
+    ]
     jobs = [(ci, si, args.speed, args.option) for ci in chosen for si in range(len(SEQUENCES))]
     with mp.Pool(2, initializer=limit_threads) as pool:
         results = pool.map(run, jobs)
