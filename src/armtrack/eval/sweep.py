@@ -238,16 +238,18 @@ def aggregate(
         group = by_speed[speed]
         frames = np.array([r.n_frames for r in group], dtype=float)
         shares = np.array([r.tracked_share for r in group], dtype=float)
-        tracked = float(np.sum(shares * frames) / np.sum(frames)) if np.sum(frames) > 0 else 0.0
+        tracked = float(np.average(shares, weights=frames)) if np.sum(frames) > 0 else 0.0
         no_loss = float(np.mean([r.no_loss for r in group]))
         errors = [r.hand_rms_m for r in group if r.hand_rms_m is not None and math.isfinite(r.hand_rms_m)]
         rms = float(np.median(errors)) if errors else None
         fails = no_loss < min_no_loss_share or tracked < min_tracked_share
-        # the frames with the hand in view, and the tracked share over them, pooled likewise
-        seen = frames * np.array([r.hand_in_view_share for r in group], dtype=float)
-        in_view = float(np.sum(seen) / np.sum(frames)) if np.sum(frames) > 0 else 0.0
-        seen_tracked = [s * (r.tracked_in_view_share or 0.0) for s, r in zip(seen, group, strict=True)]
-        tracked_in_view = float(np.sum(seen_tracked) / np.sum(seen)) if np.sum(seen) > 0 else None
+        # the frames with the hand in view, and the tracked share over them, pooled likewise (a
+        # sequence with none in view has no share there, and weighs nothing)
+        in_view_shares = np.array([r.hand_in_view_share for r in group], dtype=float)
+        in_view = float(np.average(in_view_shares, weights=frames)) if np.sum(frames) > 0 else 0.0
+        seen = frames * in_view_shares
+        shares_in_view = np.array([r.tracked_in_view_share or 0.0 for r in group], dtype=float)
+        tracked_in_view = float(np.average(shares_in_view, weights=seen)) if np.sum(seen) > 0 else None
         rows.append(SpeedRow(speed, len(group), tracked, no_loss, rms, in_view, tracked_in_view, fails))
     return rows
 
